@@ -1,0 +1,130 @@
+"""SE(3) helpers shared by the whole core.
+
+Conventions (see README): poses at every boundary are xyz + quaternion in ROS order (x, y, z, w);
+inside the core they are `pinocchio.SE3`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+# A quaternion whose norm is off by more than this is refused rather than normalized.
+QUAT_NORM_TOLERANCE = 1e-2
+# A rotation matrix is accepted as orthonormal within this tolerance (float32 sources are ~1e-6 off).
+ROTATION_TOLERANCE = 1e-4
+
+
+class PoseError(ValueError):
+    """A pose that cannot be used: NaN, non-unit quaternion, non-orthonormal rotation..."""
+
+
+def quat_xyzw_to_matrix(quat_xyzw: Sequence[float]) -> np.ndarray:
+    """Rotation matrix of a unit quaternion given as (x, y, z, w)."""
+    x, y, z, w = (float(v) for v in quat_xyzw)
+    return pin.Quaternion(w, x, y, z).toRotationMatrix()
+
+
+def quat_wxyz_to_xyzw(quat_wxyz: Sequence[float]) -> list[float]:
+    """Reorder a scalar-first quaternion (SRDF `<position>` text form) to ROS order."""
+    w, x, y, z = quat_wxyz
+    return [float(x), float(y), float(z), float(w)]
+
+
+def checked_quaternion(quat_xyzw: Sequence[float], what: str = "pose") -> np.ndarray:
+    """Return the normalized quaternion, or raise PoseError if it is NaN or far from unit norm."""
+    q = np.asarray(quat_xyzw, dtype=float)
+    if q.shape != (4,):
+        raise PoseError(f"{what}: quaternion needs 4 values (x, y, z, w), got {q.size}")
+    if not np.all(np.isfinite(q)):
+        raise PoseError(f"{what}: quaternion has NaN or infinite values")
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+        raise PoseError(f"{what}: quaternion norm {norm:.4f} is not 1 (tolerance {QUAT_NORM_TOLERANCE})")
+    return q / norm
+
+
+def se3_from_xyz_quat(xyz: Sequence[float], quat_xyzw: Sequence[float], what: str = "pose") -> pin.SE3:
+    """SE3 from a position and a ROS-order quaternion; validates both (PoseError on bad input)."""
+    p = np.asarray(xyz, dtype=float)
+    if p.shape != (3,):
+        raise PoseError(f"{what}: position needs 3 values, got {p.size}")
+    if not np.all(np.isfinite(p)):
+        raise PoseError(f"{what}: position has NaN or infinite values")
+    q = checked_quaternion(quat_xyzw, what)
+    return pin.SE3(quat_xyzw_to_matrix(q), p)
+
+
+def se3_from_xyzquat(v: Sequence[float], what: str = "pose") -> pin.SE3:
+    """SE3 from a 7-vector x y z qx qy qz qw (Pinocchio XYZQUAT, scalar last)."""
+    v = np.asarray(v, dtype=float)
+    if v.shape != (7,):
+        raise PoseError(f"{what}: expected 7 values x y z qx qy qz qw, got {v.size}")
+    return se3_from_xyz_quat(v[:3], v[3:], what)
+
+
+def xyzquat_from_se3(pose: pin.SE3) -> np.ndarray:
+    """7-vector x y z qx qy qz qw of a pose, quaternion with w >= 0 (a unique representative)."""
+    v = np.array(pin.SE3ToXYZQUAT(pose), dtype=float)
+    if v[6] < 0.0:
+        v[3:] = -v[3:]
+    return v
+
+
+def se3_from_matrix(matrix: np.ndarray, what: str = "pose") -> pin.SE3:
+    """SE3 from a 4x4 homogeneous matrix; re-orthonormalizes small float errors, refuses big ones."""
+    m = np.asarray(matrix, dtype=float)
+    if m.shape != (4, 4):
+        raise PoseError(f"{what}: expected a 4x4 matrix, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise PoseError(f"{what}: matrix has NaN or infinite values")
+    rotation = m[:3, :3]
+    error = float(np.abs(rotation.T @ rotation - np.eye(3)).max())
+    if error > ROTATION_TOLERANCE or np.linalg.det(rotation) < 0:
+        raise PoseError(f"{what}: rotation is not orthonormal (error {error:.2e})")
+    u, _, vt = np.linalg.svd(rotation)
+    return pin.SE3(u @ vt, m[:3, 3].copy())
+
+
+def pose_to_dict(pose: pin.SE3) -> dict:
+    """YAML/JSON form of a pose: {"xyz": [3], "quat_xyzw": [4]}."""
+    v = xyzquat_from_se3(pose)
+    return {"xyz": [round(float(x), 9) for x in v[:3]], "quat_xyzw": [round(float(x), 12) for x in v[3:]]}
+
+
+def pose_from_dict(d: dict, what: str = "pose") -> pin.SE3:
+    """Inverse of `pose_to_dict`; `quat_xyzw` may be omitted (identity) or replaced by `rpy`."""
+    if not isinstance(d, dict) or "xyz" not in d:
+        raise PoseError(f"{what}: expected a mapping with 'xyz' and 'quat_xyzw' (or 'rpy')")
+    if "rpy" in d:
+        rpy = np.asarray(d["rpy"], dtype=float)
+        if rpy.shape != (3,) or not np.all(np.isfinite(rpy)):
+            raise PoseError(f"{what}: 'rpy' needs 3 finite values")
+        quat = pin.Quaternion(pin.rpy.rpyToMatrix(rpy)).coeffs()
+        return se3_from_xyz_quat(d["xyz"], quat, what)
+    return se3_from_xyz_quat(d["xyz"], d.get("quat_xyzw", [0.0, 0.0, 0.0, 1.0]), what)
+
+
+def rotation_angle(r1: np.ndarray, r2: np.ndarray) -> float:
+    """Angle (rad) of the relative rotation r1^T r2."""
+    return float(np.linalg.norm(pin.log3(r1.T @ r2)))
+
+
+def pose_distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
+    """(translation distance in m, rotation angle in rad) between two poses."""
+    return float(np.linalg.norm(a.translation - b.translation)), rotation_angle(a.rotation, b.rotation)
+
+
+def perturb_pose(pose: pin.SE3, rng: np.random.Generator, translation_sigma: float,
+                 rotation_sigma: float) -> pin.SE3:
+    """Gaussian noise on SE(3): t += N(0, sigma_t^2 I), R = R exp(N(0, sigma_r^2 I))."""
+    translation = pose.translation + rng.normal(0.0, translation_sigma, 3)
+    rotation = pose.rotation @ pin.exp3(rng.normal(0.0, rotation_sigma, 3))
+    return pin.SE3(rotation, translation)
+
+
+def yaw_of(rotation: np.ndarray) -> float:
+    """Yaw (rotation about world z) of a rotation matrix."""
+    return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
