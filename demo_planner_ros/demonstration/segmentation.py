@@ -1,0 +1,549 @@
+"""Segmentation of a demonstration into placement stages and grasp intervals.
+
+A demonstration of M grasps gives M+1 placement stages (every object resting, snapped onto a support)
+and M grasp intervals (one object in the hand). The pose stream comes from a real pose estimator and
+hand-contact detector, so everything here is built to survive noise: contact flicker is debounced,
+NaN / low-confidence frames are dropped, resting poses are robust averages, and in-hand outliers are
+filtered. What cannot be repaired (two objects held at once, an object never released, a resting object
+that moves, no support under an object...) raises `DemonstrationError` naming the frame(s) and object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
+from demo_planner_ros.scene.types import ContactSurface, ObjectType
+
+# A snapper maps (object id, rough world pose) to (snapped pose, support surface name), or None.
+Snapper = Callable[[str, pin.SE3], "tuple[pin.SE3, str] | None"]
+
+_MAD_TO_SIGMA = 1.4826  # MAD of a normal distribution times this is its standard deviation
+_INSIDE_TOLERANCE = 1e-9  # closed point-in-polygon test
+
+
+class DemonstrationError(ValueError):
+    """A demonstration that cannot be segmented; the message names the frame(s) and object."""
+
+
+@dataclass(frozen=True)
+class SegmentationParams:
+    min_contact_frames: int = 5  # grasp runs shorter than this are false detections (dropped)
+    min_release_frames: int = 5  # release gaps shorter than this are false releases (filled)
+    settle_frames: int = 3  # frames next to a grasp event left out of resting-pose estimates
+    outlier_mad_k: float = 3.0  # rest frames farther than median + k * sigma(MAD) are outliers
+    max_rest_motion: float = 0.03  # m; a resting object moving more breaks the quasi-static assumption
+    motion_window: int = 9  # frames in the running median used to detect a resting object's move
+    support_distance: float = 0.03  # m; farthest support plane considered under an object
+    gap: float = 0.001  # m; snapped height of the lowest contact-face vertex above its support
+    min_confidence: float = 0.0  # frames with a lower estimator confidence are dropped like NaN poses
+    in_hand_window: int = 3  # half-width (valid frames) of the Hampel filter on in-hand poses
+    in_hand_max_translation: float = 0.05  # m; in-hand frame this far from its window median is dropped
+    in_hand_max_rotation: float = 0.35  # rad; same for rotation
+
+    def __post_init__(self) -> None:
+        for name in ("min_contact_frames", "min_release_frames", "motion_window"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"segmentation params: {name} must be >= 1")
+        for name in ("settle_frames", "in_hand_window"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"segmentation params: {name} must be >= 0")
+
+
+@dataclass
+class GraspInterval:
+    object_id: str
+    first_frame: int
+    last_frame: int
+    # (k, 7) world poses x y z qx qy qz qw of the object over the interval's valid frames (unit
+    # quaternions, outliers removed): what the demonstration-guided sampler draws from.
+    in_hand_poses: np.ndarray
+    frame_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # frame of each row
+
+
+@dataclass
+class PlacementStage:
+    poses: dict[str, pin.SE3]  # every object's resting pose in this stage, snapped
+    supports: dict[str, str]  # object id -> name of the supporting surface
+    frames: tuple[int, int]  # inclusive frame range between grasps; empty (end < start) if none
+
+
+@dataclass
+class Segmentation:
+    object_ids: list[str]
+    placements: list[PlacementStage]  # M+1 stages
+    grasps: list[GraspInterval]  # M intervals; grasps[j] goes from placements[j] to placements[j+1]
+    warnings: list[str]
+
+
+# ---------------------------------------------------------------------------------------------------
+# Small geometry (vectorized where it runs per frame)
+
+
+def quats_to_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
+    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices."""
+    x, y, z, w = quats_xyzw.T
+    r = np.empty((len(quats_xyzw), 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - z * w)
+    r[:, 0, 2] = 2 * (x * z + y * w)
+    r[:, 1, 0] = 2 * (x * y + z * w)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - x * w)
+    r[:, 2, 0] = 2 * (x * z - y * w)
+    r[:, 2, 1] = 2 * (y * z + x * w)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def project_to_so3(m: np.ndarray) -> np.ndarray:
+    """Nearest rotation (Frobenius norm) to a 3x3 matrix."""
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def _angles_to(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Angles (rad) between one rotation and each of (k, 3, 3) rotations."""
+    cos = (np.einsum("ij,kij->k", reference, rotations) - 1.0) / 2.0
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def _mad_threshold(values: np.ndarray, k: float, floor: float) -> float:
+    """median + k * sigma estimated from the MAD, never below `floor` (noise-free data has MAD 0)."""
+    med = float(np.median(values))
+    mad = float(np.median(np.abs(values - med)))
+    return max(med + k * _MAD_TO_SIGMA * mad, floor)
+
+
+def robust_pose(translations: np.ndarray, rotations: np.ndarray, k: float = 3.0
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robust mean of (k, 3) translations and (k, 3, 3) rotations of a resting object.
+
+    Reference = component-wise median (rotation: element-wise median projected onto SO(3)), frames
+    farther than median + k * sigma(MAD) in translation or angle are rejected, then the inliers give
+    the mean translation and the chordal L2 mean rotation. Returns (t, R, inlier mask).
+    """
+    t_ref = np.median(translations, axis=0)
+    r_ref = project_to_so3(np.median(rotations, axis=0))
+    dist = np.linalg.norm(translations - t_ref, axis=1)
+    angle = _angles_to(r_ref, rotations)
+    inliers = (dist <= _mad_threshold(dist, k, 1e-3)) & (angle <= _mad_threshold(angle, k, np.radians(0.5)))
+    if not inliers.any():  # cannot happen with the floors above, kept as a guard
+        inliers[:] = True
+    return translations[inliers].mean(axis=0), project_to_so3(rotations[inliers].sum(axis=0)), inliers
+
+
+def _polygon_normal(polygon: np.ndarray) -> np.ndarray:
+    """Unit normal of a planar polygon by Newell's method (CCW seen from the normal side)."""
+    nxt = np.roll(polygon, -1, axis=0)
+    n = np.array([
+        np.sum((polygon[:, 1] - nxt[:, 1]) * (polygon[:, 2] + nxt[:, 2])),
+        np.sum((polygon[:, 2] - nxt[:, 2]) * (polygon[:, 0] + nxt[:, 0])),
+        np.sum((polygon[:, 0] - nxt[:, 0]) * (polygon[:, 1] + nxt[:, 1])),
+    ])
+    norm = np.linalg.norm(n)
+    if norm < 1e-12:
+        raise ValueError("degenerate contact polygon (zero area)")
+    return n / norm
+
+
+def _points_in_polygon(points: np.ndarray, polygon: np.ndarray, tol: float = _INSIDE_TOLERANCE) -> np.ndarray:
+    """Closed point-in-polygon test in 2D: (m, 2) points, (k, 2) polygon -> (m,) bool."""
+    a = polygon[None, :, :]
+    b = np.roll(polygon, -1, axis=0)[None, :, :]
+    p = points[:, None, :]
+    ab = b - a
+    # On an edge (within tol) counts as inside.
+    s = np.clip(np.sum((p - a) * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-300), 0.0, 1.0)
+    on_edge = (np.linalg.norm(p - (a + s[..., None] * ab), axis=2) <= tol).any(axis=1)
+    # Crossing number of a ray towards +x.
+    ay, by = a[..., 1], b[..., 1]
+    straddles = (ay > p[..., 1]) != (by > p[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[..., 0] + (p[..., 1] - ay) * ab[..., 0] / (by - ay)
+    crossings = np.sum(straddles & (p[..., 0] < x_cross), axis=1)
+    return on_edge | (crossings % 2 == 1)
+
+
+def _minimal_rotation(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Smallest rotation taking unit vector `src` onto unit vector `dst`."""
+    axis = np.cross(src, dst)
+    s, c = float(np.linalg.norm(axis)), float(np.dot(src, dst))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(src, [1.0, 0.0, 0.0] if abs(src[0]) < 0.9 else [0.0, 1.0, 0.0])
+        return pin.exp3(np.pi * perp / np.linalg.norm(perp))
+    return pin.exp3(axis / s * np.arctan2(s, c))
+
+
+@dataclass(frozen=True)
+class _SupportPlane:
+    name: str
+    normal: np.ndarray  # unit, world
+    origin: np.ndarray  # a point of the plane
+    basis: np.ndarray  # (2, 3) in-plane axes
+    polygon_2d: np.ndarray  # (k, 2)
+
+
+def _support_planes(supports: Sequence[ContactSurface]) -> list[_SupportPlane]:
+    planes = []
+    for surface in supports:
+        for polygon in surface.polygons:
+            polygon = np.asarray(polygon, dtype=float)
+            normal = _polygon_normal(polygon)
+            u = np.cross(normal, [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0])
+            u /= np.linalg.norm(u)
+            basis = np.stack([u, np.cross(normal, u)])
+            origin = polygon.mean(axis=0)
+            planes.append(_SupportPlane(surface.name, normal, origin, basis, (polygon - origin) @ basis.T))
+    return planes
+
+
+def _object_faces(object_type: ObjectType) -> tuple[list[np.ndarray], np.ndarray]:
+    """Contact faces (object frame) and their outward unit normals (f, 3)."""
+    faces = [np.asarray(p, dtype=float) for p in object_type.contact.polygons]
+    if not faces:
+        raise ValueError(f"object type {object_type.type_id} has no contact faces")
+    return faces, np.array([_polygon_normal(f) for f in faces])
+
+
+def _snap_candidates(faces: list[np.ndarray], normals: np.ndarray, planes: list[_SupportPlane],
+                     pose: pin.SE3, gap: float, max_distance: float
+                     ) -> list[tuple[float, pin.SE3, str]]:
+    """(|height| of the lowest face vertex, snapped pose, support name) for every support that fits."""
+    rotation, position = pose.rotation, pose.translation
+    world_normals = normals @ rotation.T
+    out = []
+    for plane in planes:
+        f = int(np.argmin(world_normals @ plane.normal))  # the face most nearly facing the plane
+        height = float(np.min((position + faces[f] @ rotation.T - plane.origin) @ plane.normal))
+        if abs(height) > max_distance:
+            continue
+        # Rotate about the object origin (keeps its xy) so the face lies parallel to the plane, then
+        # slide along the normal so its lowest vertex sits `gap` above.
+        new_rotation = _minimal_rotation(world_normals[f], -plane.normal) @ rotation
+        vertices = position + faces[f] @ new_rotation.T
+        lift = gap - float(np.min((vertices - plane.origin) @ plane.normal))
+        vertices = vertices + lift * plane.normal
+        if not _points_in_polygon((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all():
+            continue
+        out.append((abs(height), pin.SE3(new_rotation, position + lift * plane.normal), plane.name))
+    return out
+
+
+def snap_to_support(object_type: ObjectType, pose: pin.SE3, supports: Sequence[ContactSurface],
+                    gap: float = 0.001, max_distance: float = 0.03) -> tuple[pin.SE3, str] | None:
+    """Put the object's face most nearly facing down onto the support plane nearest below/near it.
+
+    The face is made exactly parallel to the plane by the smallest rotation (yaw is kept), its lowest
+    vertex ends `gap` above the plane, and the object origin keeps its position in the plane. Only
+    supports within `max_distance` whose polygon contains the snapped face's projected vertices count.
+    Returns (snapped pose, support surface name) or None.
+    """
+    faces, normals = _object_faces(object_type)
+    candidates = _snap_candidates(faces, normals, _support_planes(supports), pose, gap, max_distance)
+    if not candidates:
+        return None
+    _, snapped, name = min(candidates, key=lambda c: c[0])
+    return snapped, name
+
+
+def make_snapper(object_types: dict[str, ObjectType], supports: Sequence[ContactSurface],
+                 gap: float = 0.001, max_distance: float = 0.03) -> Snapper:
+    """`snap_to_support` bound to a scene, with faces and planes precomputed."""
+    planes = _support_planes(supports)
+    face_cache = {oid: _object_faces(t) for oid, t in object_types.items()}
+
+    def snap(object_id: str, pose: pin.SE3) -> tuple[pin.SE3, str] | None:
+        faces, normals = face_cache[object_id]
+        candidates = _snap_candidates(faces, normals, planes, pose, gap, max_distance)
+        if not candidates:
+            return None
+        _, snapped, name = min(candidates, key=lambda c: c[0])
+        return snapped, name
+
+    return snap
+
+
+def _no_support_reason(object_type: ObjectType, pose: pin.SE3, supports: Sequence[ContactSurface]) -> str:
+    """Why nothing supports the object: nearest plane under its lowest face, or no polygon around it."""
+    faces, normals = _object_faces(object_type)
+    best = None
+    for plane in _support_planes(supports):
+        f = int(np.argmin((normals @ pose.rotation.T) @ plane.normal))
+        vertices = pose.translation + faces[f] @ pose.rotation.T
+        inside = _points_in_polygon((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all()
+        height = float(np.min((vertices - plane.origin) @ plane.normal))
+        if inside and (best is None or abs(height) < abs(best[1])):
+            best = (plane.name, height)
+    if best is None:
+        return "no support polygon lies under its lowest face"
+    return f"nearest support under it is '{best[0]}', {100 * best[1]:+.1f} cm from its lowest face"
+
+
+# ---------------------------------------------------------------------------------------------------
+# Frame bookkeeping
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive (first, last) index pairs of the True runs of a 1-D bool array."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _frame_list(frames: Sequence[int], limit: int = 12) -> str:
+    """'3, 10-12, 40' (compressed ranges), truncated after `limit` groups."""
+    groups: list[str] = []
+    frames = sorted(int(f) for f in frames)
+    i = 0
+    while i < len(frames):
+        j = i
+        while j + 1 < len(frames) and frames[j + 1] == frames[j] + 1:
+            j += 1
+        groups.append(str(frames[i]) if i == j else f"{frames[i]}-{frames[j]}")
+        i = j + 1
+    more = f" and {len(groups) - limit} more ranges" if len(groups) > limit else ""
+    return ", ".join(groups[:limit]) + more
+
+
+def debounce(grasped: np.ndarray, min_contact_frames: int, min_release_frames: int
+             ) -> tuple[np.ndarray, list[tuple[int, int]], list[tuple[int, int]]]:
+    """Remove contact flicker from one object's (T,) grasp flags (hysteresis on run lengths).
+
+    Starting released, the state switches to held only at a run of at least `min_contact_frames`
+    grasped frames and back only at a run of at least `min_release_frames` released frames; shorter
+    runs are absorbed (a false grasp or a false release). Returns (clean flags, filled releases,
+    dropped grasps) as inclusive frame ranges.
+    """
+    clean = np.zeros(len(grasped), dtype=bool)
+    filled: list[tuple[int, int]] = []
+    dropped: list[tuple[int, int]] = []
+    held = False
+    change = np.flatnonzero(np.diff(grasped.astype(np.int8))) + 1
+    for first, end in zip(np.r_[0, change], np.r_[change, len(grasped)]):
+        first, last, value = int(first), int(end) - 1, bool(grasped[first])
+        if value != held:
+            if end - first >= (min_contact_frames if value else min_release_frames):
+                held = value
+            else:
+                (filled if held else dropped).append((first, last))
+        clean[first:end] = held
+    return clean, filled, dropped
+
+
+# ---------------------------------------------------------------------------------------------------
+# Segmentation
+
+
+def _frame_name(frame: int, times: np.ndarray) -> str:
+    return f"frame {frame} (t={times[frame]:.3f} s)"
+
+
+def _check_times(times: np.ndarray) -> None:
+    if len(times) < 2:
+        raise DemonstrationError(f"demonstration has {len(times)} frame(s); at least 2 are needed")
+    bad = np.flatnonzero(~np.isfinite(times))
+    if bad.size:
+        raise DemonstrationError(f"demonstration: time of frame {bad[0]} is not finite")
+    back = np.flatnonzero(np.diff(times) <= 0.0)
+    if back.size:
+        f = int(back[0]) + 1
+        raise DemonstrationError(
+            f"demonstration: times must increase, frame {f} (t={times[f]:.6f} s) is not after "
+            f"frame {f - 1} (t={times[f - 1]:.6f} s)")
+
+
+def _clean_poses(demo: Demonstration, params: SegmentationParams, warnings: list[str]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized poses (n, T, 7) and a validity mask (n, T); NaN / low-confidence frames dropped."""
+    poses = demo.poses.copy()
+    valid = np.all(np.isfinite(poses), axis=2)
+    for i, oid in enumerate(demo.object_ids):
+        dropped = np.flatnonzero(~valid[i])
+        if dropped.size:
+            warnings.append(f"object '{oid}': NaN pose dropped in frame(s) {_frame_list(dropped)}")
+    if demo.confidence is not None:
+        confident = demo.confidence >= params.min_confidence  # NaN confidence counts as not confident
+        for i, oid in enumerate(demo.object_ids):
+            low = np.flatnonzero(valid[i] & ~confident[i])
+            if low.size:
+                warnings.append(f"object '{oid}': frame(s) {_frame_list(low)} dropped "
+                                f"(confidence below {params.min_confidence})")
+        valid &= confident
+    norms = np.linalg.norm(np.where(valid[..., None], poses[..., 3:], 1.0), axis=2)
+    bad = valid & (np.abs(norms - 1.0) > QUAT_NORM_TOLERANCE)
+    if bad.any():
+        i, f = (int(v[0]) for v in np.nonzero(bad))
+        others = int(bad.sum()) - 1
+        raise DemonstrationError(
+            f"object '{demo.object_ids[i]}', {_frame_name(f, demo.times)}: quaternion norm {norms[i, f]:.4f} "
+            f"is not 1 (tolerance {QUAT_NORM_TOLERANCE})"
+            + (f"; {others} other frame(s) too" if others else ""))
+    poses[..., 3:] /= norms[..., None]
+    return poses, valid
+
+
+def _grasp_intervals(demo: Demonstration, params: SegmentationParams, warnings: list[str]
+                     ) -> list[tuple[int, int, int]]:
+    """Debounced grasp runs (object index, first, last), time-ordered; checks the single-arm rules."""
+    times, ids = demo.times, demo.object_ids
+    clean = np.zeros_like(demo.grasped)
+    for i, oid in enumerate(ids):
+        clean[i], filled, dropped = debounce(demo.grasped[i], params.min_contact_frames,
+                                             params.min_release_frames)
+        if filled:
+            warnings.append(f"object '{oid}': ignored short release(s) in frames "
+                            f"{', '.join(f'{a}-{b}' for a, b in filled)} (contact flicker)")
+        if dropped:
+            warnings.append(f"object '{oid}': ignored short grasp(s) in frames "
+                            f"{', '.join(f'{a}-{b}' for a, b in dropped)} (contact flicker)")
+    both = np.flatnonzero(clean.sum(axis=0) > 1)
+    if both.size:
+        f = int(both[0])
+        held = [f"'{ids[i]}'" for i in np.flatnonzero(clean[:, f])]
+        raise DemonstrationError(
+            f"objects {' and '.join(held)} are held at the same time from {_frame_name(f, times)} "
+            f"(frames {_frame_list(both)}); a single arm holds one object at a time")
+    intervals = sorted(((i, a, b) for i in range(len(ids)) for a, b in _runs(clean[i])), key=lambda g: g[1])
+    last = demo.num_frames - 1
+    for i, first, end in intervals:
+        if first == 0:
+            raise DemonstrationError(
+                f"object '{ids[i]}' is held from the first frame (frames 0-{end}): its initial resting pose "
+                f"is unknown")
+        if end == last:
+            raise DemonstrationError(
+                f"object '{ids[i]}' is held at the end of the demonstration (grasped from "
+                f"{_frame_name(first, times)} to the last frame {last}, never released)")
+    return intervals
+
+
+def _check_rest_motion(oid: str, frames: np.ndarray, translations: np.ndarray, times: np.ndarray,
+                       span: tuple[int, int], params: SegmentationParams) -> None:
+    """Raise if a resting object's running-median position moves more than `max_rest_motion`."""
+    window = min(params.motion_window, len(frames))
+    if window < 1:
+        return
+    views = np.lib.stride_tricks.sliding_window_view(translations, window, axis=0)  # (m, 3, w)
+    medians = np.median(views, axis=2)
+    dist = np.linalg.norm(medians[:, None, :] - medians[None, :, :], axis=2)
+    a, b = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    if dist[a, b] > params.max_rest_motion:
+        a, b = sorted((int(a), int(b)))
+        fa, fb = int(frames[a + window // 2]), int(frames[b + window // 2])
+        raise DemonstrationError(
+            f"object '{oid}' moves {100 * dist[a, b]:.1f} cm between {_frame_name(fa, times)} and "
+            f"{_frame_name(fb, times)} while no grasp of it is detected (at rest in frames "
+            f"{span[0]}-{span[1]}); quasi-static planning needs every move to happen in the hand")
+
+
+def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationParams
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Hampel filter on in-hand poses: drop frames far from the median of their neighbours."""
+    k = len(frames)
+    if k == 0:
+        return poses, frames
+    w = params.in_hand_window
+    rotations = quats_to_matrices(poses[:, 3:])
+    keep = np.ones(k, dtype=bool)
+    for j in range(k):
+        lo, hi = max(0, j - w), min(k, j + w + 1)
+        t_med = np.median(poses[lo:hi, :3], axis=0)
+        r_med = project_to_so3(np.median(rotations[lo:hi], axis=0))
+        keep[j] = (np.linalg.norm(poses[j, :3] - t_med) <= params.in_hand_max_translation
+                   and _angles_to(r_med, rotations[j:j + 1])[0] <= params.in_hand_max_rotation)
+    kept = poses[keep].copy()
+    kept[kept[:, 6] < 0, 3:] *= -1.0  # one quaternion sign (w >= 0), as geometry.xyzquat_from_se3
+    return kept, frames[keep]
+
+
+def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: Sequence[ContactSurface],
+            params: SegmentationParams = SegmentationParams(), snap: Snapper | None = None) -> Segmentation:
+    """Split a demonstration into M+1 snapped placement stages and M grasp intervals.
+
+    object_types: object id -> its type (contact faces in the object frame).
+    supports: world-frame support surfaces (polygons CCW seen from above).
+    snap: optional (object id, pose) -> (snapped pose, support name) | None; default `make_snapper`.
+    """
+    times = demo.times
+    _check_times(times)
+    ids = list(demo.object_ids)
+    for oid in ids:
+        if oid not in object_types:
+            raise DemonstrationError(f"object '{oid}' of the demonstration has no object type "
+                                     f"(known: {', '.join(sorted(object_types)) or 'none'})")
+    if snap is None:
+        snap = make_snapper({oid: object_types[oid] for oid in ids}, supports, params.gap,
+                            params.support_distance)
+    warnings: list[str] = []
+    poses, valid = _clean_poses(demo, params, warnings)
+    intervals = _grasp_intervals(demo, params, warnings)
+    last_frame = demo.num_frames - 1
+
+    # Resting poses: per object, one estimate per span between its own grasps.
+    rest: dict[str, list[tuple[pin.SE3, str]]] = {}
+    for i, oid in enumerate(ids):
+        own = [(a, b) for j, a, b in intervals if j == i]
+        bounds = [-1] + [x for a, b in own for x in (a, b)] + [last_frame + 1]
+        rest[oid] = []
+        for start, end in zip(bounds[0::2], bounds[1::2]):
+            span = (start + 1, end - 1)
+            frames = np.arange(span[0], span[1] + 1)
+            frames = frames[valid[i, frames]]
+            if frames.size == 0:
+                raise DemonstrationError(
+                    f"object '{oid}' has no valid pose while at rest in frames {span[0]}-{span[1]}")
+            # Leave out frames next to a grasp event (hand closing, object settling).
+            lo = span[0] + (params.settle_frames if span[0] > 0 else 0)
+            hi = span[1] - (params.settle_frames if span[1] < last_frame else 0)
+            settled = frames[(frames >= lo) & (frames <= hi)]
+            if settled.size == 0:
+                warnings.append(f"object '{oid}': rest in frames {span[0]}-{span[1]} is too short to skip "
+                                f"{params.settle_frames} settling frame(s); all its frames are used")
+                settled = frames
+            t = poses[i, settled, :3]
+            _check_rest_motion(oid, settled, t, times, span, params)
+            translation, rotation, _ = robust_pose(t, quats_to_matrices(poses[i, settled, 3:]),
+                                                   params.outlier_mad_k)
+            estimate = pin.SE3(rotation, translation)
+            snapped = snap(oid, estimate)
+            if snapped is None:
+                reason = _no_support_reason(object_types[oid], estimate, supports)
+                raise DemonstrationError(
+                    f"object '{oid}' resting in frames {span[0]}-{span[1]} at "
+                    f"({translation[0]:.3f}, {translation[1]:.3f}, {translation[2]:.3f}) has no support "
+                    f"surface within {100 * params.support_distance:.0f} cm: {reason}")
+            rest[oid].append(snapped)
+
+    grasps: list[GraspInterval] = []
+    placements: list[PlacementStage] = []
+    count = {oid: 0 for oid in ids}  # grasps of each object before the current stage
+    stage_start = 0
+    for i, first, last in intervals + [(-1, last_frame + 1, last_frame + 1)]:
+        stage = {oid: rest[oid][count[oid]] for oid in ids}
+        placements.append(PlacementStage({oid: s[0] for oid, s in stage.items()},
+                                         {oid: s[1] for oid, s in stage.items()}, (stage_start, first - 1)))
+        if i < 0:
+            break
+        oid = ids[i]
+        frames = np.arange(first, last + 1)
+        frames = frames[valid[i, frames]]
+        held, held_frames = _in_hand_poses(poses[i, frames], frames, params)
+        if held_frames.size == 0:
+            warnings.append(f"object '{oid}': no valid in-hand pose in grasp frames {first}-{last}")
+        grasps.append(GraspInterval(oid, first, last, held, held_frames))
+        before, after = rest[oid][count[oid]][0], rest[oid][count[oid] + 1][0]
+        if np.linalg.norm(after.translation - before.translation) < 0.01 and \
+                np.linalg.norm(pin.log3(before.rotation.T @ after.rotation)) < np.radians(5):
+            warnings.append(f"object '{oid}': grasp in frames {first}-{last} leaves it where it was")
+        count[oid] += 1
+        stage_start = last + 1
+    return Segmentation(ids, placements, grasps, warnings)
