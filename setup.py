@@ -23,6 +23,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
+    # Robot model files are read from the package folder at run time.
+    package_data={"demo_planner_ros.scene.robot_models": ["*.urdf", "*.srdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [os.path.join("resource", PACKAGE)]),
         (os.path.join("share", PACKAGE), ["package.xml"]),
@@ -30,7 +32,7 @@ setup(
         *share_tree("bags"),
     ],
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,
     maintainer="demo_planner_ros developers",
     maintainer_email="dev@example.com",
     description="Plan robot manipulation by following a human demonstration (ROS 2 Jazzy).",

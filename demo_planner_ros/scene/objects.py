@@ -217,6 +217,9 @@ def _shape_half_width(shape: Shape, rotation: np.ndarray, direction: np.ndarray)
         return float(np.abs(local) @ (np.asarray(shape.size) / 2))
     if shape.kind == "sphere":
         return float(shape.size[0])
+    if shape.kind == "elliptic_prism":
+        a, b, length = (float(v) for v in shape.size)
+        return math.hypot(a * local[0], b * local[1]) + length / 2 * abs(float(local[2]))
     axial = abs(float(local[2]))
     radius, length = float(shape.size[0]), float(shape.size[1])
     if shape.kind == "cylinder":
@@ -259,9 +262,15 @@ def _ycbv(number: str) -> ObjectType:
         polygons = [_MUSTARD_BOTTOM]
     else:
         polygons = [_BLEACH_BOTTOM]
+    if number == "05":
+        # The mustard bottle's body is rounded: a box of its extents is 10 cm wide across the
+        # fingers (more than the 8 cm stroke), the real bottle about 7 cm.
+        shape = Shape("base_link", "elliptic_prism", (half[0], half[1], 2 * half[2]))
+    else:
+        shape = Shape("base_link", "box", tuple(2 * h for h in half))
     return ObjectType(
         type_id=f"YCBV_{number}",
-        shapes=(Shape("base_link", "box", tuple(2 * h for h in half)),),
+        shapes=(shape,),
         handles=tuple(_handle(*h) for h in _YCBV_HANDLES[number]),
         contact=_contact(f"obj_0000{number}_surface", polygons),
         half_extents=half,

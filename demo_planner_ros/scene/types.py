@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule")
+SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule", "elliptic_prism")
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,7 @@ class Shape:
     """A collision primitive.
 
     size: box (sx, sy, sz) full lengths; cylinder and capsule (radius, length) along local z;
-    sphere (radius,).
+    sphere (radius,); elliptic_prism (semi-axis x, semi-axis y, length along z), e.g. a bottle.
     """
 
     name: str

@@ -39,8 +39,14 @@ def test_object_types_build(tid, n_handles, n_faces):
     assert len(obj.handles) == n_handles
     assert len({h.name for h in obj.handles}) == n_handles
     assert len(obj.contact.polygons) == n_faces
-    assert len(obj.shapes) == 1 and obj.shapes[0].kind == "box"
-    np.testing.assert_allclose(obj.shapes[0].size, 2 * np.array(obj.half_extents))
+    assert len(obj.shapes) == 1
+    if tid == "YCBV_05":
+        # Rounded bottle: elliptic prism of the mesh's half extents.
+        assert obj.shapes[0].kind == "elliptic_prism"
+        np.testing.assert_allclose(obj.shapes[0].size, (*obj.half_extents[:2], 2 * obj.half_extents[2]))
+    else:
+        assert obj.shapes[0].kind == "box"
+        np.testing.assert_allclose(obj.shapes[0].size, 2 * np.array(obj.half_extents))
     for h in obj.handles:
         r = h.placement.rotation
         np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
@@ -360,3 +366,11 @@ def test_make_furniture_dispatch_and_errors():
     with pytest.raises(ValueError, match="tunnel_walls_thickness"):
         make_furniture("tunnel", "tn", pose, {"lengths": [0.1, 0.2, 0.3], "tunnel_walls_thickness": -1,
                                               "collision_walls_thickness": 0.1})
+
+
+def test_every_usable_handle_fits_between_open_fingers():
+    # The Franka hand opens 2 x 0.04 m: a handle is only executable if the object is narrower.
+    for tid in ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12"):
+        obj = object_type(tid)
+        for h in usable_handles(obj):
+            assert grasp_width(obj, h) < 0.08, (tid, h.name)

@@ -1,0 +1,83 @@
+"""`demo-planner plan`: plan a task from its demonstration and print the outcome."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
+    parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
+    parser.add_argument("--robot-pose", type=int, default=0, help="index of the stored robot base pose")
+    parser.add_argument("--planner", default="demo_guided", help="demo_guided | keypoint | hpp")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--max-time", type=float, default=60.0, help="time limit in seconds")
+    parser.add_argument("--max-iterations", type=int, default=0, help="0 = unlimited")
+    parser.add_argument("--demonstration", default=None, help="demonstration MCAP bag (default: the task's)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="planner parameter override, e.g. translation_noise=0.1 (repeatable)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (no path)")
+    parser.add_argument("--save-path", default=None, help="write the full path as JSON to this file")
+    parser.add_argument("--save-trajectory", default=None, help="write the timed trajectory as JSON")
+
+
+def parse_params(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def trajectory_json(outcome) -> dict:
+    traj = outcome.trajectory
+    return {"joint_names": traj.joint_names,
+            "points": [{"time_from_start": p.time, "positions": p.positions.tolist(),
+                        "velocities": p.velocities.tolist()} for p in traj.points],
+            "steps": [{"action": s.action, "object_id": s.object_id, "handle": s.handle,
+                       "first_point": s.first, "last_point": s.last} for s in traj.steps]}
+
+
+def print_summary(outcome) -> None:
+    print(f"planner {outcome.planner}: {'SUCCESS' if outcome.success else 'FAILED'} ({outcome.message})")
+    print(f"  planning time {outcome.planning_time:.2f} s, iterations {outcome.iterations}, "
+          f"trees {outcome.num_trees}")
+    if outcome.success:
+        print(f"  path length {outcome.path_length:.2f} (before shortcut {outcome.path_length_before_shortcut:.2f}), "
+              f"grasps {outcome.num_grasps}, trajectory {outcome.trajectory.duration:.1f} s, "
+              f"{len(outcome.trajectory.points)} points")
+        for s in outcome.trajectory.steps:
+            print(f"    {s.action:<9} {s.object_id or '-':<16} {s.handle or '-':<14} points {s.first}-{s.last}")
+    for w in outcome.warnings:
+        print(f"  warning: {w}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.planning.planner import plan
+    from demo_planner_ros.planning.termination import CancelToken
+
+    cancel = CancelToken()
+    previous = signal.signal(signal.SIGINT, lambda *_: cancel.cancel())
+    try:
+        outcome = plan(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
+                       demonstration=args.demonstration, planner=args.planner, seed=args.seed,
+                       max_planning_time=args.max_time, max_iterations=args.max_iterations,
+                       params=parse_params(args.param), cancel=cancel)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if args.save_path and outcome.path is not None:
+        outcome.path.save(args.save_path)
+    if args.save_trajectory and outcome.trajectory is not None:
+        from pathlib import Path
+
+        Path(args.save_trajectory).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.save_trajectory).write_text(json.dumps(trajectory_json(outcome)))
+    if args.json:
+        print(json.dumps(outcome.summary()))
+    else:
+        print_summary(outcome)
+    return 0 if outcome.success else 1

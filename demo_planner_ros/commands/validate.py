@@ -1,0 +1,25 @@
+"""`demo-planner validate FILE`: re-check a saved path; one line per problem, exit 0 only if valid."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("path_file", help="path JSON written by `demo-planner plan --save-path`")
+    parser.add_argument("--task", default=None, help="task YAML to check against (default: the path's task)")
+    parser.add_argument("--resolution", type=float, default=0.005, help="rad per joint between checks")
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.planning.path import ManipulationPath
+    from demo_planner_ros.planning.validation import ValidationParams, validate_path
+
+    path = ManipulationPath.load(args.path_file)
+    report = validate_path(path, ValidationParams(resolution=args.resolution), task_path=args.task)
+    for problem in report.problems:
+        print(problem)
+    if report.valid:
+        print(f"valid: {len(path.waypoints)} waypoints, {report.checked_configurations} configurations checked")
+        return 0
+    return 1

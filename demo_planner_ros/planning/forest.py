@@ -1,0 +1,145 @@
+"""The planner's trees: nodes (configuration + constraint-graph state), edges, and tree membership.
+
+Nodes of one state live in one contiguous array, so a nearest-neighbour query is a single vectorized
+distance computation. Trees merge when an edge links them; membership is a union-find over tree ids
+whose root table is relabelled on merge (there are few trees, many nodes).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Edge:
+    """An edge to `other`; `via` holds the intermediate (q, state index) waypoints of a transition
+    (approach, grasp, lift), ordered from this node towards `other`."""
+
+    other: int
+    via: tuple[tuple[np.ndarray, int], ...] = ()
+
+
+class _StateNodes:
+    """Growable contiguous storage of the nodes of one state."""
+
+    def __init__(self, nq: int, capacity: int = 256):
+        self.q = np.empty((capacity, nq))
+        self.ids = np.empty(capacity, dtype=np.int64)
+        self.count = 0
+
+    def add(self, node: int, q: np.ndarray) -> None:
+        if self.count == len(self.ids):
+            self.q = np.concatenate([self.q, np.empty_like(self.q)])
+            self.ids = np.concatenate([self.ids, np.empty_like(self.ids)])
+        self.q[self.count] = q
+        self.ids[self.count] = node
+        self.count += 1
+
+
+@dataclass
+class Forest:
+    nq: int
+    num_states: int
+    q: list[np.ndarray] = field(default_factory=list)
+    state: list[int] = field(default_factory=list)
+    edges: list[list[Edge]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._by_state = [_StateNodes(self.nq) for _ in range(self.num_states)]
+        self._tree_root = np.empty(0, dtype=np.int64)
+        self._node_tree_array = np.empty(64, dtype=np.int64)
+
+    # ------------------------------------------------------------------------------- building
+    @property
+    def num_nodes(self) -> int:
+        return len(self.q)
+
+    @property
+    def num_trees(self) -> int:
+        return len(self._tree_root)
+
+    def new_tree(self) -> int:
+        self._tree_root = np.append(self._tree_root, len(self._tree_root))
+        return len(self._tree_root) - 1
+
+    def add_node(self, q: np.ndarray, state: int, tree: int) -> int:
+        node = len(self.q)
+        self.q.append(np.array(q, dtype=float))
+        self.state.append(state)
+        self.edges.append([])
+        if node == len(self._node_tree_array):
+            self._node_tree_array = np.concatenate([self._node_tree_array, np.empty_like(self._node_tree_array)])
+        self._node_tree_array[node] = tree
+        self._by_state[state].add(node, q)
+        return node
+
+    def connect(self, a: int, b: int, via: tuple[tuple[np.ndarray, int], ...] = ()) -> None:
+        """Add the edge a-b (both directions) and merge their trees."""
+        self.edges[a].append(Edge(b, via))
+        self.edges[b].append(Edge(a, tuple(reversed(via))))
+        ra, rb = self.root(a), self.root(b)
+        if ra != rb:
+            keep, drop = min(ra, rb), max(ra, rb)
+            self._tree_root[self._tree_root == drop] = keep
+
+    # -------------------------------------------------------------------------------- queries
+    def root(self, node: int) -> int:
+        return int(self._tree_root[self._node_tree_array[node]])
+
+    def same_tree(self, a: int, b: int) -> bool:
+        return self.root(a) == self.root(b)
+
+    def state_count(self, state: int) -> int:
+        return self._by_state[state].count
+
+    def states_with_nodes(self) -> list[int]:
+        return [s for s in range(self.num_states) if self._by_state[s].count]
+
+    def nearest(self, state: int, q: np.ndarray) -> int:
+        """Nearest node to q among the nodes of `state` (Euclidean joint-space distance)."""
+        nodes = self._by_state[state]
+        d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
+        return int(nodes.ids[int(np.argmin(d))])
+
+    def nearest_per_tree(self, state: int, q: np.ndarray, exclude_root: int | None = None) -> list[int]:
+        """For every tree with nodes in `state` (but `exclude_root`'s), its node nearest to q,
+        nearest trees first."""
+        nodes = self._by_state[state]
+        if nodes.count == 0:
+            return []
+        ids = nodes.ids[:nodes.count]
+        d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
+        roots = self._tree_root[self._node_tree_array[ids]]
+        order = np.lexsort((d, roots))          # by root, then distance
+        sorted_roots = roots[order]
+        first = np.flatnonzero(np.r_[True, sorted_roots[1:] != sorted_roots[:-1]])
+        best = order[first]
+        best = best[np.argsort(d[best])]
+        return [int(ids[k]) for k in best if exclude_root is None or roots[k] != exclude_root]
+
+    def path(self, start: int, goal: int) -> list[tuple[int, Edge | None]]:
+        """Nodes from start to goal (breadth-first over edges), each with the edge that reached it."""
+        previous: dict[int, tuple[int, Edge] | None] = {start: None}
+        queue = deque([start])
+        while queue:
+            node = queue.popleft()
+            if node == goal:
+                break
+            for edge in self.edges[node]:
+                if edge.other not in previous:
+                    previous[edge.other] = (node, edge)
+                    queue.append(edge.other)
+        if goal not in previous:
+            return []
+        out: list[tuple[int, Edge | None]] = []
+        node = goal
+        while True:
+            link = previous[node]
+            out.append((node, link[1] if link else None))
+            if link is None:
+                break
+            node = link[0]
+        return out[::-1]

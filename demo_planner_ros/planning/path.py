@@ -1,0 +1,181 @@
+"""A planned manipulation path: shortening, densifying, steps, and the JSON form a checker reads.
+
+Waypoints are (q, state index, locked). Consecutive waypoints in one state are joined by straight
+joint-space segments; two consecutive waypoints in different states have the same q (a transition is
+a zero-length edge). Locked waypoints belong to approach / lift motions and are kept by the shortcut.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
+from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.scene.collision import interpolate
+
+Waypoint = tuple[np.ndarray, int, bool]
+
+
+def path_length(configurations: list[np.ndarray] | np.ndarray) -> float:
+    """Sum of joint-space Euclidean distances between consecutive configurations (thesis metric)."""
+    q = np.asarray(configurations, dtype=float)
+    if len(q) < 2:
+        return 0.0
+    return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
+
+
+def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.Generator,
+             attempts: int, resolution: float) -> list[Waypoint]:
+    """Random shortcuts inside each state: join two waypoints of one state by a straight segment when
+    it is collision-free and no locked waypoint lies between them."""
+    path = list(waypoints)
+    for _ in range(attempts):
+        if len(path) < 3:
+            break
+        i, j = sorted(rng.choice(len(path), size=2, replace=False))
+        if j - i < 2:
+            continue
+        state = path[i][1]
+        if any(path[k][1] != state for k in range(i, j + 1)):
+            continue
+        if any(path[k][2] for k in range(i + 1, j)):
+            continue
+        checker = graph.checker(graph.states[state])
+        if checker.segment_valid(path[i][0], path[j][0], resolution):
+            path = path[:i + 1] + path[j:]
+    return _drop_duplicates(path)
+
+
+def _drop_duplicates(path: list[Waypoint]) -> list[Waypoint]:
+    out = [path[0]]
+    for w in path[1:]:
+        last = out[-1]
+        if w[1] == last[1] and np.allclose(w[0], last[0], atol=1e-12):
+            out[-1] = (last[0], last[1], last[2] or w[2])
+            continue
+        out.append(w)
+    return out
+
+
+def densify(waypoints: list[Waypoint], max_step: float) -> list[Waypoint]:
+    """Insert configurations so that consecutive ones differ by at most max_step per joint."""
+    out = [waypoints[0]]
+    for prev, cur in zip(waypoints, waypoints[1:]):
+        if cur[1] == prev[1]:
+            for q in interpolate(prev[0], cur[0], max_step, include_start=False)[:-1]:
+                out.append((q, cur[1], prev[2] and cur[2]))
+        out.append(cur)
+    return out
+
+
+@dataclass
+class Step:
+    """A manipulation step over waypoint indices first..last (inclusive)."""
+
+    action: str
+    object_id: str
+    handle: str
+    first: int
+    last: int
+
+
+def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> list[Step]:
+    """transit / approach / grasp / transfer / release / retreat ranges along the waypoints."""
+    steps: list[Step] = []
+
+    def emit(action: str, object_id: str, handle: str, first: int, last: int) -> None:
+        if steps and steps[-1].action == action and steps[-1].object_id == object_id:
+            steps[-1].last = last
+        else:
+            steps.append(Step(action, object_id, handle, first, last))
+
+    n = len(waypoints)
+    for k in range(n - 1):
+        (_, s0, lock0), (_, s1, lock1) = waypoints[k], waypoints[k + 1]
+        a, b = graph.states[s0], graph.states[s1]
+        if a.index != b.index:
+            held = (b if b.is_grasp else a).grasp
+            emit("grasp" if b.is_grasp else "release", held.object_id, held.handle.name, k, k + 1)
+        elif a.is_grasp:
+            emit("transfer", a.grasp.object_id, a.grasp.handle.name, k, k + 1)
+        elif lock0 and lock1:
+            # Locked placement-state motion touches a grasp: approach before it, retreat after it.
+            nxt = next((graph.states[w[1]] for w in waypoints[k + 1:] if w[1] != s0), None)
+            prv = next((graph.states[w[1]] for w in reversed(waypoints[:k + 1]) if w[1] != s0), None)
+            if steps and steps[-1].action == "release":
+                emit("retreat", steps[-1].object_id, steps[-1].handle, k, k + 1)
+            elif steps and steps[-1].action == "retreat":
+                emit("retreat", steps[-1].object_id, steps[-1].handle, k, k + 1)
+            elif nxt is not None and nxt.is_grasp:
+                emit("approach", nxt.grasp.object_id, nxt.grasp.handle.name, k, k + 1)
+            elif prv is not None and prv.is_grasp:
+                emit("retreat", prv.grasp.object_id, prv.grasp.handle.name, k, k + 1)
+            else:
+                emit("transit", "", "", k, k + 1)
+        else:
+            emit("transit", "", "", k, k + 1)
+    return steps
+
+
+@dataclass
+class ManipulationPath:
+    """The planner's full answer: robot joints + object poses + state per waypoint, and steps."""
+
+    task: str
+    robot: str
+    robot_pose_id: int
+    robot_base_pose: dict
+    joint_names: list[str]
+    object_ids: list[str]
+    waypoints: list[dict] = field(default_factory=list)
+    steps: list[dict] = field(default_factory=list)
+
+    @classmethod
+    def build(cls, graph: ConstraintGraph, waypoints: list[Waypoint], steps: list[Step]) -> "ManipulationPath":
+        scene = graph.scene
+        model = scene.robot.model
+        joint_names = [model.names[j] for j in range(1, model.njoints)]
+        out = cls(task=scene.task.name, robot=scene.robot.spec.name, robot_pose_id=scene.robot_pose_id,
+                  robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
+                  object_ids=list(scene.object_ids))
+        for q, s, _ in waypoints:
+            state = graph.states[s]
+            poses = graph.object_poses(state, q)
+            out.waypoints.append({
+                "q": [float(v) for v in q],
+                "objects": [[float(v) for v in xyzquat_from_se3(poses[o])] for o in scene.object_ids],
+                "state": state.label,
+                "held": state.grasp.object_id if state.grasp else None,
+            })
+        out.steps = [{"action": st.action, "object_id": st.object_id, "handle": st.handle,
+                      "first_point": st.first, "last_point": st.last} for st in steps]
+        return out
+
+    def to_json(self) -> dict:
+        return {"task": self.task, "robot": self.robot, "robot_pose_id": self.robot_pose_id,
+                "robot_base_pose": self.robot_base_pose, "joint_names": self.joint_names,
+                "object_ids": self.object_ids, "waypoints": self.waypoints, "steps": self.steps}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(self.to_json()))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ManipulationPath":
+        try:
+            data = json.loads(Path(path).read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path}: not a JSON path file: {exc}") from None
+        missing = [k for k in ("task", "robot", "robot_pose_id", "robot_base_pose", "joint_names",
+                               "object_ids", "waypoints", "steps") if k not in data]
+        if missing:
+            raise ValueError(f"{path}: missing keys {', '.join(missing)}")
+        return cls(**{k: data[k] for k in ("task", "robot", "robot_pose_id", "robot_base_pose", "joint_names",
+                                           "object_ids", "waypoints", "steps")})
+
+    def configurations(self) -> np.ndarray:
+        return np.array([w["q"] for w in self.waypoints], dtype=float)

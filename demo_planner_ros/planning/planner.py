@@ -1,0 +1,237 @@
+"""The library entry point: `plan(...) -> PlanOutcome`.
+
+Planners: `demo_guided` (whole demonstration: guided targets in grasp states), `keypoint` (only the
+demonstration's key poses: uniform targets), `hpp` (the baseline, see `baselines.hpp`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.path import (ManipulationPath, densify, manipulation_steps, path_length,
+                                            shortcut)
+from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
+from demo_planner_ros.planning.rrt import MultiTreeRRT, RrtParams, SearchProgress
+from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
+from demo_planner_ros.planning.termination import CancelToken, Termination
+from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
+from demo_planner_ros.planning.transitions import TransitionParams, TransitionSampler
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import Task, load_task
+
+PLANNERS = ("demo_guided", "keypoint", "hpp")
+
+
+@dataclass
+class PlannerParams:
+    """Everything tunable, with the thesis's defaults; `params` dicts override fields by name."""
+
+    translation_noise: float = 0.2            # m, sigma of guided targets
+    rotation_noise: float = float(np.deg2rad(1.0))   # rad
+    eta_sample_tree: float = 0.2
+    extend_step: float = 0.6
+    resolution: float = 0.01                  # rad per joint, planning collision checks
+    validation_resolution: float = 0.005      # rad per joint, final check of the returned path
+    shortcut_attempts: int = 150
+    waypoint_step: float = 0.05               # rad per joint between saved waypoints
+    reachability_attempts: int = 6            # samples per handle and pick end before a handle is given up
+    sample_period: float = 0.05               # s between trajectory points
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any] | None) -> "PlannerParams":
+        params = cls()
+        for key, value in (values or {}).items():
+            if not hasattr(params, key):
+                raise ValueError(f"unknown planner parameter {key!r} (known: {', '.join(vars(params))})")
+            setattr(params, key, type(getattr(params, key))(value))
+        return params
+
+
+@dataclass
+class PlanOutcome:
+    success: bool
+    message: str
+    planner: str
+    iterations: int = 0
+    planning_time: float = 0.0
+    path_length: float = 0.0
+    path_length_before_shortcut: float = 0.0
+    num_grasps: int = 0
+    num_trees: int = 0
+    path: ManipulationPath | None = None
+    trajectory: TimedTrajectory | None = None
+    steps: list[dict] = field(default_factory=list)
+    profile: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready fields (no path)."""
+        return {"success": self.success, "message": self.message, "planner": self.planner,
+                "iterations": self.iterations, "planning_time": round(self.planning_time, 4),
+                "path_length": round(self.path_length, 4),
+                "path_length_before_shortcut": round(self.path_length_before_shortcut, 4),
+                "num_grasps": self.num_grasps, "num_trees": self.num_trees,
+                "trajectory_duration": round(self.trajectory.duration, 3) if self.trajectory else 0.0,
+                "steps": self.steps, "profile": {k: round(v, 4) for k, v in self.profile.items()},
+                "warnings": self.warnings}
+
+
+def _stage_name(graph: ConstraintGraph, stage: int) -> str:
+    if stage == 0:
+        return "start placement (stage 0)"
+    if stage == graph.num_picks:
+        return f"goal placement (stage {stage})"
+    return f"intermediate placement (stage {stage})"
+
+
+def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
+                          rng: np.random.Generator, attempts_per_end: int, seed_q: np.ndarray,
+                          termination: Termination | None = None) -> tuple[list, str | None]:
+    """Samples of pick j's grasp and release through one handle that allows both.
+
+    A pick keeps its handle from grasp to release, so a handle whose grasp works but whose release
+    does not is of no use. Returns (samples found, None) or (samples, why no handle works)."""
+    found = []
+    tried = {"grasp": 0, "release": 0}
+    for state in rng.permutation(np.array(graph.grasps[j], dtype=object)):
+        ends = {}
+        for kind in ("grasp", "release"):
+            transition = next(t for t in graph.transitions if t.grasp == state and t.kind == kind)
+            for k in range(attempts_per_end):
+                if termination is not None and termination.reason(0) is not None:
+                    return found, None
+                sample = transitions.sample(transition, rng, seed_q=seed_q if k % 2 == 0 else None)
+                if sample is not None:
+                    ends[kind] = sample
+                    found.append(sample)
+                    break
+            tried[kind] += kind in ends
+            if kind not in ends:
+                break
+        if len(ends) == 2:
+            return found, None
+    object_id = graph.picked_object(j)
+    n = len(graph.grasps[j])
+    if tried["grasp"] == 0:
+        why = f"cannot be grasped at its {_stage_name(graph, j)}"
+    elif tried["release"] == 0:
+        why = f"cannot be released at its {_stage_name(graph, j + 1)}"
+    else:
+        why = (f"has no handle that allows both the grasp at its {_stage_name(graph, j)} and the "
+               f"release at its {_stage_name(graph, j + 1)}")
+    return found, (f"object {object_id} {why}: no collision-free IK grasp found over its {n} handles "
+                   f"({attempts_per_end} attempts per handle and end)")
+
+
+def _check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
+                        rng: np.random.Generator, attempts: int, termination: Termination) -> str | None:
+    """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
+
+    Returns why the problem is infeasible (object and placement named), or None."""
+    for j in range(graph.num_picks):
+        samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination)
+        for sample in samples:
+            rrt.add_transition_tree(sample)
+        if why is not None:
+            return why
+    return None
+
+
+def plan(task: str | Path | Task, robot: str | None = None, robot_pose_id: int = 0,
+         demonstration: str | Path | Demonstration | None = None, planner: str = "demo_guided",
+         seed: int = 0, max_planning_time: float = 60.0, max_iterations: int = 0,
+         params: dict[str, Any] | PlannerParams | None = None,
+         progress: Callable[[SearchProgress], None] | None = None,
+         cancel: CancelToken | None = None) -> PlanOutcome:
+    """Plan a robot path that does what the demonstration shows. Never raises for bad input:
+    failures come back as `success=False` with the reason (bad task/robot/demonstration raise
+    ValueError subclasses only before anything is planned: callers report them as errors)."""
+    termination = Termination(max_time=max_planning_time, max_iterations=max_iterations, cancel=cancel)
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r} (planners: {', '.join(PLANNERS)})")
+    p = params if isinstance(params, PlannerParams) else PlannerParams.from_dict(params)
+    task_obj = task if isinstance(task, Task) else load_task(task)
+    scene = Scene(task_obj, robot, robot_pose_id)
+    demo = load_demonstration(demonstration, scene)
+    problem = build_problem(scene, demo)
+    if planner == "hpp":
+        from demo_planner_ros.baselines.hpp import plan_with_hpp
+
+        return plan_with_hpp(problem, seed, termination, p)
+    if planner == "demo_guided" and problem.segmentation is None:
+        raise ValueError(f"planner demo_guided needs a demonstration; task {task_obj.name} has no bag "
+                         "and none was given")
+    return plan_problem(problem, planner, seed, termination, p, progress)
+
+
+def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termination: Termination,
+                 p: PlannerParams, progress: Callable[[SearchProgress], None] | None = None) -> PlanOutcome:
+    rng = np.random.default_rng(seed)
+    scene = problem.scene
+    graph = ConstraintGraph(scene, problem.picks)
+    robot = scene.robot
+    ik = InverseKinematics(robot)
+    fixed = {i: robot.spec.finger_open for i in robot.finger_q_indices}
+    uniform = UniformSampler(robot.lower, robot.upper, fixed)
+    if planner == "demo_guided":
+        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, GuidedSamplingParams(
+            translation_sigma=p.translation_noise, rotation_sigma=p.rotation_noise))
+    else:
+        sampler = uniform
+    transitions = TransitionSampler(graph, ik, TransitionParams(resolution=p.resolution))
+    rrt = MultiTreeRRT(graph, sampler, transitions, rng, RrtParams(
+        eta_sample_tree=p.eta_sample_tree, extend_step=p.extend_step, resolution=p.resolution))
+    outcome = PlanOutcome(False, "", planner, warnings=list(problem.warnings))
+
+    infeasible = rrt.check_start_goal()
+    if infeasible is None:
+        infeasible = _check_reachability(graph, transitions, rrt, rng, p.reachability_attempts, termination)
+    if infeasible is not None:
+        result = None
+        outcome.message = infeasible
+    else:
+        result = rrt.solve(termination, progress)
+        outcome.message = result.message
+        outcome.iterations = result.iterations
+        outcome.num_trees = result.num_trees
+    outcome.planning_time = termination.elapsed()
+    if result is not None and result.solved:
+        _finish(outcome, graph, result.waypoints, rng, p)
+    outcome.planning_time = termination.elapsed()
+    collision_s = sum(c.seconds for c in scene._checkers.values())
+    outcome.profile = {"collision_s": collision_s, "ik_s": ik.stats.seconds,
+                       "other_s": max(0.0, outcome.planning_time - collision_s - ik.stats.seconds),
+                       "ik_calls": float(ik.stats.calls), "transition_samples": float(transitions.attempts),
+                       "transition_successes": float(transitions.successes)}
+    return outcome
+
+
+def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints, rng: np.random.Generator,
+            p: PlannerParams) -> None:
+    outcome.path_length_before_shortcut = path_length([w[0] for w in waypoints])
+    short = shortcut(waypoints, graph, rng, p.shortcut_attempts, p.resolution)
+    # Fine re-check of every segment; a segment failing only at the finer resolution fails the plan
+    # rather than returning a path that `validate` would refuse.
+    for prev, cur in zip(short, short[1:]):
+        if prev[1] == cur[1] and not graph.checker(graph.states[cur[1]]).segment_valid(
+                prev[0], cur[0], p.validation_resolution):
+            outcome.message = "path found but a segment collides at the validation resolution"
+            return
+    outcome.path_length = path_length([w[0] for w in short])
+    dense = densify(short, p.waypoint_step)
+    steps = manipulation_steps(dense, graph)
+    outcome.path = ManipulationPath.build(graph, dense, steps)
+    outcome.steps = outcome.path.steps
+    outcome.num_grasps = sum(1 for s in steps if s.action == "grasp")
+    outcome.trajectory = time_parameterize(graph, short, manipulation_steps(short, graph),
+                                           TimingParams(sample_period=p.sample_period))
+    outcome.success = True
+    outcome.message = "solved"

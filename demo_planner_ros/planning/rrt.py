@@ -1,0 +1,218 @@
+"""Multi-tree RRT-Connect over the demonstration's constraint graph (thesis Alg. 1-3).
+
+Each iteration either samples a transition and roots a new tree on it (probability
+`eta_sample_tree`), or grows: picks a state that has nodes, draws a target in it, extends the
+nearest node towards it and tries to link the new node to every other tree in that state. The search
+ends when the start and goal nodes are in one tree.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.planning.forest import Forest, _StateNodes
+from demo_planner_ros.planning.graph import ConstraintGraph, State
+from demo_planner_ros.planning.samplers import Sampler
+from demo_planner_ros.planning.termination import Termination
+from demo_planner_ros.planning.transitions import TransitionSample, TransitionSampler
+from demo_planner_ros.scene.collision import interpolate
+
+
+@dataclass
+class RrtParams:
+    eta_sample_tree: float = 0.2     # probability of sampling a transition (new tree) per iteration
+    extend_step: float = 0.6         # max joint-space distance of one extension
+    resolution: float = 0.01         # rad (m) per joint between collision-checked configurations
+    min_progress: float = 0.05       # a blocked extension shorter than this adds no node
+    seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
+
+
+@dataclass
+class SearchProgress:
+    iterations: int = 0
+    trees: int = 0
+    nodes: int = 0
+    elapsed: float = 0.0
+
+
+@dataclass
+class SearchResult:
+    solved: bool
+    message: str
+    iterations: int
+    num_trees: int
+    num_nodes: int
+    planning_time: float
+    # Waypoints start -> goal: (q, state index, locked). Locked waypoints belong to a transition's
+    # approach/lift and are kept by the shortcut.
+    waypoints: list[tuple[np.ndarray, int, bool]] = field(default_factory=list)
+
+
+class MultiTreeRRT:
+    def __init__(self, graph: ConstraintGraph, sampler: Sampler, transitions: TransitionSampler,
+                 rng: np.random.Generator, params: RrtParams | None = None):
+        self.graph = graph
+        self.sampler = sampler
+        self.transitions = transitions
+        self.rng = rng
+        self.params = params or RrtParams()
+        scene = graph.scene
+        self.q_start = scene.start_configuration()
+        self.forest = Forest(scene.robot.model.nq, len(graph.states))
+        self._model = scene.robot.model
+        self._data = self._model.createData()
+        self._gripper_frame = scene.robot.gripper_frame_id
+        # Gripper position of every node, per state: a cheap seed index for guided IK.
+        self._gripper_positions = [_StateNodes(3) for _ in graph.states]
+        self._start: int | None = None
+        self._goal: int | None = None
+
+    # ------------------------------------------------------------------------------ helpers
+    def _add(self, q: np.ndarray, state: int, tree: int) -> int:
+        node = self.forest.add_node(q, state, tree)
+        pin.forwardKinematics(self._model, self._data, q)
+        self._gripper_positions[state].add(node, pin.updateFramePlacement(
+            self._model, self._data, self._gripper_frame).translation)
+        return node
+
+    def seed_for(self, state: State, target: pin.SE3) -> np.ndarray | None:
+        """Configuration of the node of `state` whose gripper is nearest to the target position."""
+        nodes = self._gripper_positions[state.index]
+        if nodes.count == 0:
+            return None
+        d = np.sum((nodes.q[:nodes.count] - target.translation) ** 2, axis=1)
+        return self.forest.q[int(nodes.ids[int(np.argmin(d))])]
+
+    def _steer(self, from_node: int, target: np.ndarray, max_distance: float | None) -> tuple[np.ndarray, bool]:
+        """Walk the straight segment from a node towards target (at most max_distance); return the
+        furthest valid configuration and whether target itself was reached."""
+        q_from = self.forest.q[from_node]
+        delta = target - q_from
+        distance = float(np.linalg.norm(delta))
+        reached_target = True
+        if max_distance is not None and distance > max_distance:
+            target = q_from + delta * (max_distance / distance)
+            reached_target = False
+        checker = self.graph.checker(self.graph.states[self.forest.state[from_node]])
+        samples = interpolate(q_from, target, self.params.resolution, include_start=False)
+        bad = checker.first_invalid_index(samples)
+        if bad is None:
+            return target, reached_target
+        # Keep one sample of margin before the collision.
+        return (samples[bad - 2] if bad >= 2 else q_from), False
+
+    def _grow_from(self, from_node: int, target: np.ndarray, max_distance: float | None) -> tuple[int | None, bool]:
+        """Extend a node's tree towards target; returns (new or reached node, reached)."""
+        q_new, reached = self._steer(from_node, target, max_distance)
+        if np.linalg.norm(q_new - self.forest.q[from_node]) < self.params.min_progress and not reached:
+            return None, False
+        state = self.forest.state[from_node]
+        node = self._add(q_new, state, self.forest.root(from_node))
+        self.forest.connect(from_node, node)
+        return node, reached
+
+    def _link_to_other_trees(self, node: int) -> None:
+        """Try to join `node` with each other tree that has nodes in its state (RRT-Connect)."""
+        state = self.forest.state[node]
+        q = self.forest.q[node]
+        for other in self.forest.nearest_per_tree(state, q, exclude_root=self.forest.root(node)):
+            if self.forest.same_tree(other, node):
+                continue   # merged meanwhile through another tree
+            reached_node, reached = self._grow_from(other, q, None)
+            if reached and reached_node is not None:
+                # The tree of `other` walked all the way: the new end node coincides with `node`.
+                self.forest.connect(reached_node, node)
+
+    def _sample_transition(self) -> bool:
+        graph = self.graph
+        transition = graph.transitions[self.rng.integers(len(graph.transitions))]
+        seed = self.q_start if self.rng.random() < self.params.seed_ik_from_start else None
+        sample = self.transitions.sample(transition, self.rng, seed_q=seed)
+        if sample is None:
+            return False
+        self.add_transition_tree(sample)
+        return True
+
+    def add_transition_tree(self, sample: TransitionSample) -> None:
+        """Root a new tree on a sampled transition and try to link both ends to the other trees."""
+        tree = self.forest.new_tree()
+        (q_a, state_a), (q_b, state_b) = sample.placement_end, sample.grasp_end
+        a = self._add(q_a, state_a.index, tree)
+        b = self._add(q_b, state_b.index, tree)
+        via = tuple((q.copy(), s.index) for q, s in sample.waypoints[1:-1])
+        self.forest.connect(a, b, via)
+        self._link_to_other_trees(a)
+        self._link_to_other_trees(b)
+
+    def _grow(self) -> None:
+        states = self.forest.states_with_nodes()
+        state = self.graph.states[states[self.rng.integers(len(states))]]
+        q_rand = self.sampler.sample(state, self.rng, self.seed_for)
+        near = self.forest.nearest(state.index, q_rand)
+        node, _ = self._grow_from(near, q_rand, self.params.extend_step)
+        if node is not None:
+            self._link_to_other_trees(node)
+
+    # --------------------------------------------------------------------------------- solve
+    def check_start_goal(self) -> str | None:
+        """Add the start and goal nodes; returns why they are invalid, or None."""
+        if self._start is not None:
+            return None
+        graph = self.graph
+        for name, state in (("start", graph.start_state), ("goal", graph.goal_state)):
+            checker = graph.checker(state)
+            if not checker.is_valid(self.q_start):
+                pairs = ", ".join(f"{a} - {b}" for a, b in checker.collisions(self.q_start)[:4])
+                return f"invalid {name} configuration: collision {pairs}"
+        self._start = self._add(self.q_start, graph.start_state.index, self.forest.new_tree())
+        self._goal = self._add(self.q_start, graph.goal_state.index, self.forest.new_tree())
+        if graph.start_state == graph.goal_state:
+            self.forest.connect(self._start, self._goal)
+        return None
+
+    def solve(self, termination: Termination,
+              progress: Callable[[SearchProgress], None] | None = None,
+              progress_period: float = 1.0) -> SearchResult:
+        invalid = self.check_start_goal()
+        if invalid is not None:
+            return SearchResult(False, invalid, 0, 0, 0, termination.elapsed())
+        start, goal = self._start, self._goal
+        iterations = 0
+        last_report = time.perf_counter()
+        stop = None
+        while not self.forest.same_tree(start, goal):
+            stop = termination.reason(iterations)
+            if stop is not None:
+                break
+            iterations += 1
+            if self.rng.random() < self.params.eta_sample_tree:
+                self._sample_transition()
+            else:
+                self._grow()
+            if progress is not None and time.perf_counter() - last_report >= progress_period:
+                last_report = time.perf_counter()
+                progress(SearchProgress(iterations, self.forest.num_trees, self.forest.num_nodes,
+                                        termination.elapsed()))
+        elapsed = termination.elapsed()
+        if stop is not None:
+            return SearchResult(False, stop, iterations, self.forest.num_trees, self.forest.num_nodes, elapsed)
+        return SearchResult(True, "solved", iterations, self.forest.num_trees, self.forest.num_nodes, elapsed,
+                            self._waypoints(start, goal))
+
+    def _waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool]]:
+        out: list[tuple[np.ndarray, int, bool]] = []
+        chain = self.forest.path(start, goal)
+        for k, (node, edge) in enumerate(chain):
+            if edge is not None and edge.via:
+                for q, state in edge.via:
+                    out.append((q, state, True))
+            # Nodes at either end of a transition edge are its pre-grasp / lift: lock them too.
+            locked = bool(edge is not None and edge.via) or (
+                k + 1 < len(chain) and bool(chain[k + 1][1] is not None and chain[k + 1][1].via))
+            out.append((self.forest.q[node], self.forest.state[node], locked))
+        return out

@@ -1,0 +1,88 @@
+"""Sampling a grasp or release transition as an executable little path.
+
+A transition of the constraint graph is a configuration where the gripper is on a handle of the
+object at its resting pose. To make it executable on a robot it is sampled together with its
+neighbours: the pre-grasp (gripper backed off along its approach axis by the handle's clearance) in
+the placement state, and the lifted configuration (object raised along the support normal) in the
+grasp state. The four waypoints, placement side first, are
+
+    (q_pregrasp, P) -> (q_contact, P) -> (q_contact, G) -> (q_lift, G)
+
+and every one of them and both short segments are collision-checked in their state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.planning.graph import ConstraintGraph, State, Transition
+from demo_planner_ros.scene.ik import InverseKinematics
+
+
+@dataclass
+class TransitionParams:
+    lift_height: float = 0.03          # m along the support normal
+    approach_margin: float = 0.0       # m added to the handle clearance
+    resolution: float = 0.01           # rad per joint between checked configurations
+    ik_restarts: int = 4
+
+
+@dataclass(frozen=True)
+class TransitionSample:
+    transition: Transition
+    waypoints: tuple[tuple[np.ndarray, State], ...]   # placement side first
+
+    @property
+    def placement_end(self) -> tuple[np.ndarray, State]:
+        return self.waypoints[0]
+
+    @property
+    def grasp_end(self) -> tuple[np.ndarray, State]:
+        return self.waypoints[-1]
+
+
+class TransitionSampler:
+    def __init__(self, graph: ConstraintGraph, ik: InverseKinematics, params: TransitionParams | None = None):
+        self.graph = graph
+        self.ik = ik
+        self.params = params or TransitionParams()
+        self.attempts = 0
+        self.successes = 0
+
+    def object_pose(self, transition: Transition) -> pin.SE3:
+        """Resting pose of the picked object at the transition (before the pick or after the release)."""
+        scene = self.graph.scene
+        stage = transition.step if transition.kind == "grasp" else transition.step + 1
+        placement = scene.stages[stage][transition.grasp.grasp.object_id]
+        return scene.object_pose(placement)
+
+    def sample(self, transition: Transition, rng: np.random.Generator,
+               seed_q: np.ndarray | None = None) -> TransitionSample | None:
+        self.attempts += 1
+        p = self.params
+        placement_state, grasp_state = transition.placement, transition.grasp
+        in_placement = self.graph.checker(placement_state)
+        in_grasp = self.graph.checker(grasp_state)
+        if not (in_placement.state_feasible and in_grasp.state_feasible):
+            return None
+        handle = grasp_state.grasp.handle
+        contact = self.object_pose(transition) * handle.placement
+        pregrasp = contact * pin.SE3(np.eye(3), np.array([-(handle.clearance + p.approach_margin), 0.0, 0.0]))
+        lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, p.lift_height])) * contact
+
+        q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,
+                                  accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q))
+        if q_contact is None:
+            return None
+        q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid)
+        if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, p.resolution):
+            return None
+        q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid)
+        if q_lift is None or not in_grasp.segment_valid(q_contact, q_lift, p.resolution):
+            return None
+        self.successes += 1
+        return TransitionSample(transition, ((q_pre, placement_state), (q_contact, placement_state),
+                                             (q_contact, grasp_state), (q_lift, grasp_state)))

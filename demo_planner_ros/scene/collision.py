@@ -1,0 +1,271 @@
+"""Collision checking for one constraint-graph state (OMPL's state validity checker + motion validator).
+
+In a given state every object is rigidly attached somewhere: to the world (resting on furniture), to
+the gripper (held) or to the mobile robot's platform (resting on the tray). A `StateValidityChecker`
+is built once per state with one Pinocchio `GeometryModel` holding the robot, the furniture and the
+objects at those attachments, and only the pairs that can change with the robot joints. Pairs between
+two world-fixed bodies are constant in the state, so they are checked once at construction
+(`static_collisions`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.scene.types import Shape
+
+# Configurations checked per batched call; bounded so a long segment does not allocate a huge matrix.
+MAX_BATCH = 512
+
+
+def coal_geometry(shape: Shape) -> coal.CollisionGeometry:
+    if shape.kind == "box":
+        return coal.Box(*shape.size)
+    if shape.kind == "cylinder":
+        return coal.Cylinder(shape.size[0], shape.size[1])
+    if shape.kind == "capsule":
+        return coal.Capsule(shape.size[0], shape.size[1])
+    if shape.kind == "sphere":
+        return coal.Sphere(shape.size[0])
+    if shape.kind == "elliptic_prism":
+        return _elliptic_prism(*shape.size)
+    raise ValueError(f"shape {shape.name}: unsupported kind {shape.kind}")
+
+
+def _elliptic_prism(a: float, b: float, length: float, sides: int = 24) -> coal.ConvexBase:
+    """Convex prism of a `sides`-gon inscribed in the ellipse (a, b), centred, axis z."""
+    t = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+    points = coal.StdVec_Vec3s()
+    for z in (-length / 2, length / 2):
+        for x, y in zip(a * np.cos(t), b * np.sin(t)):
+            points.append(np.array([x, y, z]))
+    return coal.Convex.convexHull(points, False, "")
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """Where an object is fixed in a state: `placement` of the object frame in joint `joint_id`'s frame
+    (joint 0 = the world, then placement is the object's world pose)."""
+
+    joint_id: int
+    placement: pin.SE3
+
+    @property
+    def static(self) -> bool:
+        return self.joint_id == 0
+
+
+@dataclass(frozen=True)
+class BodyGeometry:
+    """Shapes of one scene body (furniture piece or object) to put into a collision model."""
+
+    name: str
+    shapes: tuple[Shape, ...]
+    robot_ignored: frozenset[str] = frozenset()
+
+
+def _segment_steps(q0: np.ndarray, q1: np.ndarray, resolution: float) -> int:
+    return max(1, int(np.ceil(float(np.max(np.abs(q1 - q0))) / resolution)))
+
+
+def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float, include_start: bool = True) -> np.ndarray:
+    """(k, nq) configurations along the straight joint-space segment, at most `resolution` apart per joint."""
+    n = _segment_steps(q0, q1, resolution)
+    s = np.linspace(0.0, 1.0, n + 1)
+    if not include_start:
+        s = s[1:]
+    return q0[None, :] + s[:, None] * (q1 - q0)[None, :]
+
+
+class StateValidityChecker:
+    """Collision checks for configurations of the robot in one state.
+
+    robot_model / robot_collision: the robot (`scene.robots.Robot`) kinematics and its collision model
+    with self-collision pairs. furniture: fixed bodies. objects: id -> (geometry, attachment).
+    held: id of the object in the gripper (exempt from the hand and finger geometries), or None.
+    supports: object id -> the furniture body (or "robot_platform") it rests on: never checked
+    against each other, they touch by construction.
+    """
+
+    def __init__(self, robot_model: pin.Model, robot_collision: pin.GeometryModel,
+                 hand_geometry_ids: tuple[int, ...], base_geometry_ids: tuple[int, ...],
+                 platform_geometry_ids: tuple[int, ...],
+                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]],
+                 held: str | None, supports: dict[str, str], num_threads: int = 1):
+        self.model = robot_model
+        self.num_threads = num_threads
+        gm = pin.GeometryModel()
+        for g in robot_collision.geometryObjects:
+            gm.addGeometryObject(pin.GeometryObject(g))
+        robot_ids = list(range(robot_collision.ngeoms))
+        pairs: set[tuple[int, int]] = {(p.first, p.second) for p in robot_collision.collisionPairs}
+        moving_robot = [i for i in robot_ids if i not in base_geometry_ids]
+        self.body_of: dict[int, str] = {i: "robot" for i in robot_ids}
+
+        furniture_ids: dict[str, list[int]] = {}
+        robot_ignored_ids: set[int] = set()
+        for body in furniture:
+            ids = []
+            for shape in body.shapes:
+                gid = gm.addGeometryObject(pin.GeometryObject(
+                    f"{body.name}/{shape.name}", 0, shape.placement, coal_geometry(shape)))
+                ids.append(gid)
+                self.body_of[gid] = body.name
+                if shape.name in body.robot_ignored:
+                    robot_ignored_ids.add(gid)
+            furniture_ids[body.name] = ids
+
+        object_ids: dict[str, list[int]] = {}
+        for name, (body, attachment) in objects.items():
+            ids = []
+            for shape in body.shapes:
+                gid = gm.addGeometryObject(pin.GeometryObject(
+                    f"{name}/{shape.name}", attachment.joint_id, attachment.placement * shape.placement,
+                    coal_geometry(shape)))
+                ids.append(gid)
+                self.body_of[gid] = name
+            object_ids[name] = ids
+
+        static_pairs: list[tuple[int, int]] = []
+
+        def add(a: int, b: int, static: bool) -> None:
+            (static_pairs.append((a, b)) if static else pairs.add((min(a, b), max(a, b))))
+
+        for fname, fids in furniture_ids.items():
+            for f in fids:
+                if f in robot_ignored_ids:
+                    continue
+                for r in moving_robot:
+                    add(r, f, False)
+        for name, oids in object_ids.items():
+            attachment = objects[name][1]
+            support = supports.get(name)
+            for o in oids:
+                for r in robot_ids:
+                    if name == held and r in hand_geometry_ids:
+                        continue
+                    if support == "robot_platform" and r in platform_geometry_ids:
+                        continue
+                    if attachment.static and r in base_geometry_ids:
+                        static_pairs.append((r, o))
+                        continue
+                    add(r, o, False)
+                for fname, fids in furniture_ids.items():
+                    if fname == support:
+                        continue
+                    for f in fids:
+                        add(o, f, attachment.static)
+            for other, other_ids in object_ids.items():
+                if other <= name:
+                    continue
+                both_static = attachment.static and objects[other][1].static
+                for o in oids:
+                    for p in other_ids:
+                        add(o, p, both_static)
+
+        for a, b in sorted(pairs):
+            gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.geometry_model = gm
+        self.data = robot_model.createData()
+        self.geometry_data = gm.createData()
+        self._pool: pin.GeometryPool | None = None
+        # Time spent and configurations checked, for the planner's profile.
+        self.seconds = 0.0
+        self.checks = 0
+        self.static_collisions = self._check_static(static_pairs)
+
+    def _check_static(self, static_pairs: list[tuple[int, int]]) -> list[tuple[str, str]]:
+        """World-fixed pairs in collision (constant over the state: one check)."""
+        found = []
+        names = [g.name for g in self.geometry_model.geometryObjects]
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data,
+                                     pin.neutral(self.model))
+        for a, b in static_pairs:
+            ga, gb = self.geometry_model.geometryObjects[a], self.geometry_model.geometryObjects[b]
+            req, res = coal.CollisionRequest(), coal.CollisionResult()
+            if coal.collide(ga.geometry, self.geometry_data.oMg[a], gb.geometry, self.geometry_data.oMg[b],
+                            req, res):
+                found.append((names[a], names[b]))
+        return found
+
+    @property
+    def state_feasible(self) -> bool:
+        return not self.static_collisions
+
+    @property
+    def num_pairs(self) -> int:
+        return len(self.geometry_model.collisionPairs)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        if self.static_collisions:
+            return False
+        start = time.perf_counter()
+        colliding = pin.computeCollisions(self.model, self.data, self.geometry_model, self.geometry_data,
+                                          q, True)
+        self.seconds += time.perf_counter() - start
+        self.checks += 1
+        return not colliding
+
+    def collisions(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """Every colliding pair at q, by geometry name (for error messages and `validate`)."""
+        pin.computeCollisions(self.model, self.data, self.geometry_model, self.geometry_data, q, False)
+        names = [g.name for g in self.geometry_model.geometryObjects]
+        out = list(self.static_collisions)
+        for k, res in enumerate(self.geometry_data.collisionResults):
+            if res.isCollision():
+                p = self.geometry_model.collisionPairs[k]
+                out.append((names[p.first], names[p.second]))
+        return out
+
+    def _batch_pool(self) -> pin.GeometryPool:
+        if self._pool is None:
+            self._pool = pin.GeometryPool(self.model, self.geometry_model, max(1, self.num_threads))
+        return self._pool
+
+    def are_valid(self, configurations: np.ndarray) -> np.ndarray:
+        """(k,) bool validity of a (k, nq) batch, checked in C++ (computeCollisionsInParallel)."""
+        configurations = np.atleast_2d(configurations)
+        if self.static_collisions:
+            return np.zeros(len(configurations), dtype=bool)
+        out = np.empty(len(configurations), dtype=bool)
+        pool = self._batch_pool()
+        started = time.perf_counter()
+        for start in range(0, len(configurations), MAX_BATCH):
+            chunk = np.asfortranarray(configurations[start:start + MAX_BATCH].T)
+            out[start:start + MAX_BATCH] = ~pin.computeCollisionsInParallel(
+                max(1, self.num_threads), pool, chunk, True, False)
+        self.seconds += time.perf_counter() - started
+        self.checks += len(configurations)
+        return out
+
+    def segment_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float) -> bool:
+        """Straight joint-space segment valid at `resolution` (rad or m per joint); end points included.
+
+        Checked as one batch that stops at the first collision."""
+        if self.static_collisions:
+            return False
+        return self.first_invalid_index(interpolate(q0, q1, resolution)) is None
+
+    def first_invalid_index(self, samples: np.ndarray) -> int | None:
+        """Index of the first colliding configuration of an ordered (k, nq) array, or None.
+
+        One batched call per chunk that stops at the first collision of the batch."""
+        if self.static_collisions:
+            return 0
+        pool = self._batch_pool()
+        started = time.perf_counter()
+        try:
+            for start in range(0, len(samples), MAX_BATCH):
+                chunk = np.asfortranarray(samples[start:start + MAX_BATCH].T)
+                hits = pin.computeCollisionsInParallel(max(1, self.num_threads), pool, chunk, True, True)
+                self.checks += chunk.shape[1]
+                if hits.any():
+                    return start + int(np.flatnonzero(hits)[0])
+            return None
+        finally:
+            self.seconds += time.perf_counter() - started

@@ -1,0 +1,196 @@
+"""A task made concrete for one robot at one base pose: kinematics, bodies, states' collision checkers.
+
+The constraint-graph vocabulary starts here: a *placement stage* is the set of resting poses of every
+object between two picks; a *grasp state* is a stage with one object held through one handle. The
+`Scene` builds (and caches) the `StateValidityChecker` of any such state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateValidityChecker
+from demo_planner_ros.scene.furniture import make_furniture, robot_base_box
+from demo_planner_ros.scene.objects import object_type, usable_handles
+from demo_planner_ros.scene.robots import Robot, load_robot
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError, load_task
+from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """Object `object_id` held through `handle`."""
+
+    object_id: str
+    handle: Handle
+
+
+class Scene:
+    """Robot + furniture + objects of a task, for one robot and one stored base pose."""
+
+    def __init__(self, task: Task, robot_name: str | None = None, robot_pose_id: int = 0,
+                 num_threads: int = 1):
+        self.task = task
+        robot_name = robot_name or task.default_robot
+        poses = task.base_poses(robot_name)
+        if not 0 <= robot_pose_id < len(poses):
+            raise TaskError(f"task {task.name}: robot pose id {robot_pose_id} out of range "
+                            f"(robot {robot_name} has {len(poses)} poses: 0..{len(poses) - 1})")
+        self.robot_pose_id = robot_pose_id
+        self.robot: Robot = load_robot(robot_name, poses[robot_pose_id])
+        self.num_threads = num_threads
+        if robot_name in task.robot_start_q:
+            self._start_q = np.array(task.robot_start_q[robot_name], dtype=float)
+        else:
+            self._start_q = self.robot.start_configuration(fingers_open=True)
+
+        self.furniture: list[FurniturePiece] = []
+        for spec in task.furniture:
+            try:
+                self.furniture.append(make_furniture(spec.type, spec.id, spec.pose, spec.params))
+            except ValueError as exc:
+                raise TaskError(f"furniture {spec.id}: {exc}") from None
+        surfaces = [s for piece in self.furniture for s in piece.surfaces]
+        if not self.robot.spec.mobile and self.robot.spec.footprint_size is not None:
+            box = robot_base_box(self.robot.base_pose, self.robot.spec.footprint_size,
+                                 self.robot.spec.footprint_offset, surfaces)
+            if box is not None:
+                self.furniture.append(box)
+
+        self.object_types: dict[str, ObjectType] = {}
+        for spec in task.objects:
+            try:
+                self.object_types[spec.id] = object_type(spec.type)
+            except ValueError as exc:
+                raise TaskError(f"object {spec.id}: {exc}") from None
+        self.stages: list[dict[str, Placement]] = task.stages()
+        self._checkers: dict[tuple, StateValidityChecker] = {}
+        self._furniture_bodies = [BodyGeometry(p.name, p.shapes, p.robot_ignored) for p in self.furniture]
+        self._object_bodies = {oid: BodyGeometry(oid, t.shapes) for oid, t in self.object_types.items()}
+        self._data = self.robot.model.createData()
+        platform = self.robot.spec.platform_link
+        self._platform_frame = self.robot.model.getFrameId(platform) if platform else None
+        # Geometries of the platform link: objects resting on the tray touch them by construction.
+        self._platform_geometry_ids: tuple[int, ...] = ()
+        if self._platform_frame is not None:
+            joint = self.robot.model.frames[self._platform_frame].parentJoint
+            self._platform_geometry_ids = tuple(
+                i for i, g in enumerate(self.robot.collision_model.geometryObjects)
+                if g.parentJoint == joint)
+        gripper_frame = self.robot.model.frames[self.robot.gripper_frame_id]
+        self._gripper_joint = gripper_frame.parentJoint
+        self._joint_M_gripper = gripper_frame.placement
+
+    # ----------------------------------------------------------------------------------- queries
+    @property
+    def object_ids(self) -> list[str]:
+        return self.task.object_ids
+
+    @property
+    def num_stages(self) -> int:
+        return len(self.stages)
+
+    def start_configuration(self) -> np.ndarray:
+        """Robot start (and goal) configuration, fingers open."""
+        return self._start_q.copy()
+
+    def support_surfaces(self, q: np.ndarray | None = None) -> dict[str, list[ContactSurface]]:
+        """World-frame support surfaces by support id (furniture ids; `robot_platform` at q)."""
+        out = {p.name: list(p.surfaces) for p in self.furniture if p.surfaces}
+        if self.robot.spec.platform_surface is not None:
+            frame = self.platform_pose(q if q is not None else self._start_q)
+            out[ROBOT_PLATFORM] = [self.robot.spec.platform_surface.in_frame(frame)]
+        return out
+
+    def platform_pose(self, q: np.ndarray) -> pin.SE3:
+        if self._platform_frame is None:
+            raise TaskError(f"robot {self.robot.spec.name} has no platform to carry objects")
+        pin.forwardKinematics(self.robot.model, self._data, q)
+        return pin.updateFramePlacement(self.robot.model, self._data, self._platform_frame).copy()
+
+    def gripper_pose(self, q: np.ndarray) -> pin.SE3:
+        pin.forwardKinematics(self.robot.model, self._data, q)
+        return pin.updateFramePlacement(self.robot.model, self._data, self.robot.gripper_frame_id).copy()
+
+    def object_pose(self, placement: Placement, q: np.ndarray | None = None) -> pin.SE3:
+        """World pose of an object resting at `placement` (platform placements move with the base)."""
+        if placement.on_robot:
+            return self.platform_pose(q if q is not None else self._start_q) * placement.pose
+        return placement.pose
+
+    def handles(self, object_id: str) -> tuple[Handle, ...]:
+        return tuple(usable_handles(self.object_types[object_id], self.robot.spec.gripper_clearance))
+
+    def held_object_pose(self, q: np.ndarray, handle: Handle) -> pin.SE3:
+        """World pose of an object held through `handle` with the robot at q."""
+        return self.gripper_pose(q) * handle.placement.inverse()
+
+    def object_poses(self, stage_index: int, q: np.ndarray, grasp: Grasp | None = None) -> dict[str, pin.SE3]:
+        """Every object's world pose in a stage (held object from the gripper when grasp is given)."""
+        out = {oid: self.object_pose(p, q) for oid, p in self.stages[stage_index].items()}
+        if grasp is not None:
+            out[grasp.object_id] = self.held_object_pose(q, grasp.handle)
+        return out
+
+    def set_stages(self, stages: list[dict[str, Placement]]) -> None:
+        """Replace the task's placement stages (e.g. by those a demonstration's segmentation found)."""
+        for k, stage in enumerate(stages):
+            if set(stage) != set(self.object_ids):
+                raise TaskError(f"stage {k}: objects {sorted(stage)} differ from the task's {self.object_ids}")
+        self.stages = [dict(s) for s in stages]
+        self._checkers.clear()
+
+    # ---------------------------------------------------------------------------------- checkers
+    def _attachment(self, placement: Placement) -> Attachment:
+        if placement.on_robot:
+            frame = self.robot.model.frames[self._platform_frame]
+            return Attachment(frame.parentJoint, frame.placement * placement.pose)
+        return Attachment(0, placement.pose)
+
+    def grasp_attachment(self, handle: Handle) -> Attachment:
+        return Attachment(self._gripper_joint, self._joint_M_gripper * handle.placement.inverse())
+
+    def checker(self, stage_index: int, grasp: Grasp | None = None) -> StateValidityChecker:
+        """Validity checker of placement stage `stage_index`, or of the grasp state where `grasp`'s
+        object is held and the others rest as in that stage (cached per state)."""
+        key = (stage_index, grasp.object_id if grasp else None, grasp.handle.name if grasp else None)
+        checker = self._checkers.get(key)
+        if checker is None:
+            checker = self.checker_for(self.stages[stage_index], grasp)
+            self._checkers[key] = checker
+        return checker
+
+    def checker_for(self, placements: dict[str, Placement], grasp: Grasp | None = None,
+                    exempt_supports: bool = True) -> StateValidityChecker:
+        """Validity checker for objects resting at `placements` (one possibly held instead).
+
+        exempt_supports=False also checks each resting object against its own support (a path
+        checker's strict view: placed objects float 1 mm above their support, so it must pass)."""
+        objects = {}
+        supports = {}
+        for oid, placement in placements.items():
+            if grasp is not None and oid == grasp.object_id:
+                objects[oid] = (self._object_bodies[oid], self.grasp_attachment(grasp.handle))
+            else:
+                objects[oid] = (self._object_bodies[oid], self._attachment(placement))
+                # The tray's top is 1 mm above its contact plane: resting there always touches it.
+                if exempt_supports or placement.on_robot:
+                    supports[oid] = placement.support
+        return StateValidityChecker(
+            self.robot.model, self.robot.collision_model, self.robot.hand_geometry_ids,
+            self.robot.base_geometry_ids, self._platform_geometry_ids,
+            self._furniture_bodies, objects, grasp.object_id if grasp else None, supports,
+            num_threads=self.num_threads)
+
+    def configuration_collisions(self, stage_index: int, q: np.ndarray,
+                                 grasp: Grasp | None = None) -> list[tuple[str, str]]:
+        return self.checker(stage_index, grasp).collisions(q)
+
+
+def load_scene(task: str | Task, robot: str | None = None, robot_pose_id: int = 0,
+               num_threads: int = 1) -> Scene:
+    task_obj = task if isinstance(task, Task) else load_task(task)
+    return Scene(task_obj, robot, robot_pose_id, num_threads)

@@ -1,0 +1,338 @@
+"""Task files: a YAML description of furniture, movable objects, their placements and robot base poses.
+
+A task is data only; `scene.Scene` turns it into kinematics and collision geometry. Every field error
+raises `TaskError` naming the field by its path in the file (e.g. `objects[1].placements[0].pose.xyz`).
+
+Format (see config/tasks/*.yaml):
+
+    name: shelf_2
+    description: ...
+    demonstration: ../../bags/shelf_2.mcap      # relative to this file
+    default_robot: panda
+    furniture:
+      - {id: table, type: table, pose: {xyz: [...], quat_xyzw: [...]}, params: {desk_size: [...]}}
+    objects:
+      - id: cracker_box
+        type: YCBV_02
+        placements:                      # start, any intermediate ones, goal
+          - {support: table, pose: {xyz: [...], quat_xyzw: [...]}}
+    sequence: [cracker_box, ...]         # optional pick order; default: each object in turn
+    robots:
+      panda: {base_poses: [{xyz: [...], quat_xyzw: [...]}, ...]}
+
+A placement whose support is `robot_platform` (the KMR's top) gives its pose in the platform link frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+import yaml
+
+from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
+
+ROBOT_PLATFORM = "robot_platform"
+
+
+def _tasks_dir() -> Path:
+    """config/tasks of the source tree, else of the installed package's share folder (colcon)."""
+    source = Path(__file__).resolve().parents[2] / "config" / "tasks"
+    if source.is_dir():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("demo_planner_ros")) / "config" / "tasks"
+    except Exception:  # noqa: BLE001 - no ament index: only explicit paths work
+        return source
+
+
+TASKS_DIR = _tasks_dir()
+
+
+class TaskError(ValueError):
+    """A task file that cannot be used; the message names the offending field."""
+
+
+@dataclass(frozen=True)
+class FurnitureSpec:
+    id: str
+    type: str
+    pose: pin.SE3
+    params: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Placement:
+    """An object resting on `support` (a furniture id or `robot_platform`) at `pose`."""
+
+    support: str
+    pose: pin.SE3
+
+    @property
+    def on_robot(self) -> bool:
+        return self.support == ROBOT_PLATFORM
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    id: str
+    type: str
+    placements: tuple[Placement, ...]
+
+
+@dataclass
+class Task:
+    name: str
+    description: str
+    furniture: list[FurnitureSpec]
+    objects: list[ObjectSpec]
+    sequence: list[str]
+    robots: dict[str, list[pin.SE3]]
+    default_robot: str
+    demonstration: Path | None
+    source: Path | None = None
+    robot_start_q: dict[str, list[float]] = field(default_factory=dict)
+    # Region base poses are drawn from by `demo-planner sample-poses`: x, y, z, yaw -> [min, max].
+    robot_sampling: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+
+    @property
+    def object_ids(self) -> list[str]:
+        return [o.id for o in self.objects]
+
+    def object(self, object_id: str) -> ObjectSpec:
+        for o in self.objects:
+            if o.id == object_id:
+                return o
+        raise KeyError(f"task {self.name} has no object {object_id!r} (objects: {', '.join(self.object_ids)})")
+
+    def stages(self) -> list[dict[str, Placement]]:
+        """Placement of every object before the first pick and after each pick of `sequence`."""
+        index = {o.id: 0 for o in self.objects}
+        current = {o.id: o.placements[0] for o in self.objects}
+        stages = [dict(current)]
+        for object_id in self.sequence:
+            index[object_id] += 1
+            current[object_id] = self.object(object_id).placements[index[object_id]]
+            stages.append(dict(current))
+        return stages
+
+    def base_poses(self, robot: str) -> list[pin.SE3]:
+        if robot not in self.robots:
+            raise TaskError(f"task {self.name}: robot {robot!r} is not set up for this task "
+                            f"(robots of this task: {', '.join(self.robots)})")
+        if not self.robots[robot]:
+            raise TaskError(f"task {self.name}: robot {robot} has no stored base poses yet "
+                            f"(run `demo-planner sample-poses --task {self.name} --robot {robot} --write`)")
+        return self.robots[robot]
+
+    def to_dict(self) -> dict:
+        """The YAML form (inverse of `task_from_dict`)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        if self.demonstration is not None:
+            demo = self.demonstration
+            if self.source is not None:
+                try:
+                    demo = Path(_relative(self.demonstration, self.source.parent))
+                except ValueError:
+                    pass
+            out["demonstration"] = str(demo)
+        out["default_robot"] = self.default_robot
+        out["furniture"] = [
+            {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
+            for f in self.furniture
+        ]
+        out["objects"] = [
+            {"id": o.id, "type": o.type,
+             "placements": [{"support": p.support, "pose": pose_to_dict(p.pose)} for p in o.placements]}
+            for o in self.objects
+        ]
+        out["sequence"] = list(self.sequence)
+        out["robots"] = {}
+        for name, poses in self.robots.items():
+            entry: dict[str, Any] = {}
+            if name in self.robot_sampling:
+                entry["sampling"] = {k: list(v) for k, v in self.robot_sampling[name].items()}
+            entry["base_poses"] = [pose_to_dict(p) for p in poses]
+            if name in self.robot_start_q:
+                entry["start_q"] = list(self.robot_start_q[name])
+            out["robots"][name] = entry
+        return out
+
+
+def _relative(path: Path, base: Path) -> str:
+    import os
+
+    return os.path.relpath(path.resolve(), base.resolve())
+
+
+def _require(d: Any, key: str, where: str, kind: type | tuple[type, ...]) -> Any:
+    if not isinstance(d, dict):
+        raise TaskError(f"{where}: expected a mapping")
+    if key not in d:
+        raise TaskError(f"{where}.{key}: missing field" if where else f"{key}: missing field")
+    value = d[key]
+    if not isinstance(value, kind):
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise TaskError(f"{(where + '.') if where else ''}{key}: expected {names}, got {type(value).__name__}")
+    return value
+
+
+def _sampling_region(d: Any, where: str) -> dict[str, list[float]]:
+    if not isinstance(d, dict):
+        raise TaskError(f"{where}: expected a mapping of x, y, z, yaw to [min, max]")
+    out = {}
+    for key in ("x", "y", "z", "yaw"):
+        bounds = d.get(key)
+        if (not isinstance(bounds, list) or len(bounds) != 2
+                or not all(isinstance(b, (int, float)) for b in bounds) or bounds[0] > bounds[1]):
+            raise TaskError(f"{where}.{key}: expected [min, max]")
+        out[key] = [float(b) for b in bounds]
+    return out
+
+
+def _pose(d: Any, where: str) -> pin.SE3:
+    try:
+        return pose_from_dict(d, where)
+    except (PoseError, TypeError, ValueError) as exc:
+        raise TaskError(f"{where}: bad pose: {exc}") from None
+
+
+def task_from_dict(data: Any, source: Path | None = None) -> Task:
+    """Validate a parsed task file; raises TaskError naming the first bad field."""
+    # Imported here: robots and furniture modules pull in pinocchio models, not needed to parse.
+    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+
+    if not isinstance(data, dict):
+        raise TaskError("task file: expected a mapping at the top level")
+    name = _require(data, "name", "", str)
+    description = str(data.get("description", ""))
+
+    furniture = []
+    for i, f in enumerate(_require(data, "furniture", "", list)):
+        where = f"furniture[{i}]"
+        furniture.append(FurnitureSpec(
+            id=_require(f, "id", where, str), type=_require(f, "type", where, str),
+            pose=_pose(_require(f, "pose", where, dict), f"{where}.pose"),
+            params=dict(f.get("params") or {})))
+    furniture_ids = [f.id for f in furniture]
+    if len(set(furniture_ids)) != len(furniture_ids):
+        raise TaskError("furniture: ids must be unique")
+
+    objects = []
+    for i, o in enumerate(_require(data, "objects", "", list)):
+        where = f"objects[{i}]"
+        placements = []
+        raw_placements = _require(o, "placements", where, list)
+        if len(raw_placements) < 2:
+            raise TaskError(f"{where}.placements: needs at least a start and a goal placement")
+        for k, p in enumerate(raw_placements):
+            pw = f"{where}.placements[{k}]"
+            support = _require(p, "support", pw, str)
+            if support != ROBOT_PLATFORM and support not in furniture_ids:
+                raise TaskError(f"{pw}.support: unknown support {support!r} "
+                                f"(furniture ids: {', '.join(furniture_ids)}, or {ROBOT_PLATFORM})")
+            placements.append(Placement(support, _pose(_require(p, "pose", pw, dict), f"{pw}.pose")))
+        objects.append(ObjectSpec(_require(o, "id", where, str), _require(o, "type", where, str),
+                                  tuple(placements)))
+    if not objects:
+        raise TaskError("objects: a task needs at least one object")
+    object_ids = [o.id for o in objects]
+    if len(set(object_ids)) != len(object_ids):
+        raise TaskError("objects: ids must be unique")
+
+    if "sequence" in data:
+        sequence = _require(data, "sequence", "", list)
+        for k, s in enumerate(sequence):
+            if s not in object_ids:
+                raise TaskError(f"sequence[{k}]: unknown object {s!r} (objects: {', '.join(object_ids)})")
+        for o in objects:
+            moves = sum(1 for s in sequence if s == o.id)
+            if moves != len(o.placements) - 1:
+                raise TaskError(f"sequence: object {o.id} is picked {moves} times but has "
+                                f"{len(o.placements)} placements (needs {len(o.placements) - 1} picks)")
+    else:
+        sequence = [o.id for o in objects for _ in range(len(o.placements) - 1)]
+
+    robots: dict[str, list[pin.SE3]] = {}
+    start_q: dict[str, list[float]] = {}
+    sampling: dict[str, dict[str, list[float]]] = {}
+    for robot_name, entry in _require(data, "robots", "", dict).items():
+        where = f"robots.{robot_name}"
+        try:
+            spec = robot_spec(str(robot_name))
+        except ValueError as exc:
+            raise TaskError(f"{where}: {exc}") from None
+        poses = _require(entry, "base_poses", where, list)
+        if "sampling" in entry:
+            sampling[spec.name] = _sampling_region(entry["sampling"], f"{where}.sampling")
+        if not poses and spec.name not in sampling:
+            raise TaskError(f"{where}.base_poses: needs at least one pose (or a sampling region "
+                            "for `demo-planner sample-poses`)")
+        robots[spec.name] = [_pose(p, f"{where}.base_poses[{k}]") for k, p in enumerate(poses)]
+        if "start_q" in entry:
+            q = entry["start_q"]
+            if not isinstance(q, list) or len(q) != len(spec.start_q):
+                raise TaskError(f"{where}.start_q: expected {len(spec.start_q)} joint values")
+            start_q[spec.name] = [float(v) for v in q]
+    if not robots:
+        raise TaskError("robots: a task needs at least one robot")
+    default_robot = str(data.get("default_robot", next(iter(robots))))
+    if default_robot not in robots:
+        raise TaskError(f"default_robot: {default_robot!r} is not one of the task's robots "
+                        f"({', '.join(robots)}; known robots: {', '.join(ROBOT_NAMES)})")
+
+    demonstration = None
+    if data.get("demonstration"):
+        demonstration = Path(str(data["demonstration"]))
+        if not demonstration.is_absolute() and source is not None:
+            demonstration = (source.parent / demonstration).resolve()
+    return Task(name=name, description=description, furniture=furniture, objects=objects,
+                sequence=list(sequence), robots=robots, default_robot=default_robot,
+                demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling)
+
+
+def bundled_task_names() -> list[str]:
+    return sorted(p.stem for p in TASKS_DIR.glob("*.yaml"))
+
+
+def resolve_task_path(name_or_path: str) -> Path:
+    """A bundled task name (`shelf_2`) or a path to a YAML file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.exists():
+            raise TaskError(f"task file {name_or_path} not found")
+        return candidate
+    bundled = TASKS_DIR / f"{name_or_path}.yaml"
+    if not bundled.exists():
+        raise TaskError(f"unknown task {name_or_path!r} (bundled tasks: {', '.join(bundled_task_names())})")
+    return bundled
+
+
+def load_task(name_or_path: str | Path) -> Task:
+    path = resolve_task_path(str(name_or_path))
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise TaskError(f"{path}: not valid YAML: {exc}") from None
+    return task_from_dict(data, source=path.resolve())
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """YAML without anchors/aliases: task files are read by people."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def dump_yaml(data: Any) -> str:
+    return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False, default_flow_style=None, width=110)
+
+
+def save_task(task: Task, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    task.source = path.resolve()
+    path.write_text(dump_yaml(task.to_dict()))
