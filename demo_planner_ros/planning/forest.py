@@ -7,6 +7,7 @@ whose root table is relabelled on merge (there are few trees, many nodes).
 
 from __future__ import annotations
 
+import heapq
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -120,19 +121,32 @@ class Forest:
         best = best[np.argsort(d[best])]
         return [int(ids[k]) for k in best if exclude_root is None or roots[k] != exclude_root]
 
-    def path(self, start: int, goal: int) -> list[tuple[int, Edge | None]]:
-        """Nodes from start to goal (breadth-first over edges), each with the edge that reached it."""
+    def path(self, start: int, goal: int, transition_cost: float = 10.0) -> list[tuple[int, Edge | None]]:
+        """Cheapest node chain from start to goal, each node with the edge that reached it.
+
+        Edge cost = joint-space length (+ `transition_cost` for an edge through a grasp or release),
+        so the path does not regrasp or wander when the merged trees offer a shorter way."""
+        best = {start: 0.0}
         previous: dict[int, tuple[int, Edge] | None] = {start: None}
-        queue = deque([start])
-        while queue:
-            node = queue.popleft()
+        heap = [(0.0, start)]
+        done: set[int] = set()
+        while heap:
+            cost, node = heapq.heappop(heap)
+            if node in done:
+                continue
+            done.add(node)
             if node == goal:
                 break
             for edge in self.edges[node]:
-                if edge.other not in previous:
+                step = float(np.linalg.norm(self.q[edge.other] - self.q[node]))
+                if edge.via:
+                    step += transition_cost
+                new = cost + step
+                if new < best.get(edge.other, np.inf):
+                    best[edge.other] = new
                     previous[edge.other] = (node, edge)
-                    queue.append(edge.other)
-        if goal not in previous:
+                    heapq.heappush(heap, (new, edge.other))
+        if goal not in done:
             return []
         out: list[tuple[int, Edge | None]] = []
         node = goal
@@ -143,3 +157,28 @@ class Forest:
                 break
             node = link[0]
         return out[::-1]
+
+    def remove_edge(self, a: int, b: int) -> None:
+        """Drop the edge a-b (found invalid on a finer check); call `rebuild_trees` afterwards."""
+        self.edges[a] = [e for e in self.edges[a] if e.other != b]
+        self.edges[b] = [e for e in self.edges[b] if e.other != a]
+
+    def rebuild_trees(self) -> None:
+        """Recompute tree membership from the edges (connected components), after edge removals."""
+        n = self.num_nodes
+        label = np.full(n, -1, dtype=np.int64)
+        count = 0
+        for seed in range(n):
+            if label[seed] >= 0:
+                continue
+            label[seed] = count
+            queue = deque([seed])
+            while queue:
+                node = queue.popleft()
+                for edge in self.edges[node]:
+                    if label[edge.other] < 0:
+                        label[edge.other] = count
+                        queue.append(edge.other)
+            count += 1
+        self._node_tree_array[:n] = label
+        self._tree_root = np.arange(count, dtype=np.int64)

@@ -28,10 +28,17 @@ def path_length(configurations: list[np.ndarray] | np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
 
 
+def validated_samples(q0: np.ndarray, q1: np.ndarray, waypoint_step: float, resolution: float) -> np.ndarray:
+    """The configurations `validate` checks on the segment q0 -> q1 once it is densified at
+    `waypoint_step`: planning checks exactly these, so a returned path passes `validate`."""
+    dense = interpolate(q0, q1, waypoint_step)
+    return np.concatenate([interpolate(a, b, resolution) for a, b in zip(dense, dense[1:])] or [dense])
+
+
 def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.Generator,
-             attempts: int, resolution: float) -> list[Waypoint]:
+             attempts: int, segment_valid) -> list[Waypoint]:
     """Random shortcuts inside each state: join two waypoints of one state by a straight segment when
-    it is collision-free and no locked waypoint lies between them."""
+    `segment_valid(q0, q1, state)` and no locked waypoint lies between them."""
     path = list(waypoints)
     for _ in range(attempts):
         if len(path) < 3:
@@ -44,8 +51,7 @@ def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.G
             continue
         if any(path[k][2] for k in range(i + 1, j)):
             continue
-        checker = graph.checker(graph.states[state])
-        if checker.segment_valid(path[i][0], path[j][0], resolution):
+        if segment_valid(path[i][0], path[j][0], state):
             path = path[:i + 1] + path[j:]
     return _drop_duplicates(path)
 

@@ -16,7 +16,7 @@ import numpy as np
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import (ManipulationPath, densify, manipulation_steps, path_length,
-                                            shortcut)
+                                            shortcut, validated_samples)
 from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
 from demo_planner_ros.planning.rrt import MultiTreeRRT, RrtParams, SearchProgress
 from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
@@ -42,7 +42,7 @@ class PlannerParams:
     validation_resolution: float = 0.005      # rad per joint, final check of the returned path
     shortcut_attempts: int = 150
     waypoint_step: float = 0.05               # rad per joint between saved waypoints
-    reachability_attempts: int = 6            # samples per handle and pick end before a handle is given up
+    reachability_attempts: int = 25           # samples per handle and pick end before a handle is given up
     sample_period: float = 0.05               # s between trajectory points
 
     @classmethod
@@ -198,13 +198,29 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
         result = None
         outcome.message = infeasible
     else:
-        result = rrt.solve(termination, progress)
+        def fine_valid(q0: np.ndarray, q1: np.ndarray, state: int) -> bool:
+            samples = validated_samples(q0, q1, p.waypoint_step, p.validation_resolution)
+            return graph.checker(graph.states[state]).first_invalid_index(samples) is None
+
+        iterations = 0
+        while True:
+            result = rrt.solve(termination, progress)
+            iterations += result.iterations
+            if not result.solved:
+                break
+            # The search checks motions at `resolution`; the returned path must also pass the finer
+            # check `validate` applies. Edges that fail it are dropped and the search goes on.
+            bad = rrt.invalid_edges(fine_valid)
+            if not bad:
+                break
+            outcome.warnings.append(f"{len(bad)} edge(s) failed the fine check and were replanned")
+            rrt.drop_edges(bad)
         outcome.message = result.message
-        outcome.iterations = result.iterations
+        outcome.iterations = iterations
         outcome.num_trees = result.num_trees
     outcome.planning_time = termination.elapsed()
     if result is not None and result.solved:
-        _finish(outcome, graph, result.waypoints, rng, p)
+        _finish(outcome, graph, result.waypoints, rng, p, fine_valid)
     outcome.planning_time = termination.elapsed()
     collision_s = sum(c.seconds for c in scene._checkers.values())
     outcome.profile = {"collision_s": collision_s, "ik_s": ik.stats.seconds,
@@ -215,16 +231,9 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
 
 
 def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints, rng: np.random.Generator,
-            p: PlannerParams) -> None:
+            p: PlannerParams, fine_valid) -> None:
     outcome.path_length_before_shortcut = path_length([w[0] for w in waypoints])
-    short = shortcut(waypoints, graph, rng, p.shortcut_attempts, p.resolution)
-    # Fine re-check of every segment; a segment failing only at the finer resolution fails the plan
-    # rather than returning a path that `validate` would refuse.
-    for prev, cur in zip(short, short[1:]):
-        if prev[1] == cur[1] and not graph.checker(graph.states[cur[1]]).segment_valid(
-                prev[0], cur[0], p.validation_resolution):
-            outcome.message = "path found but a segment collides at the validation resolution"
-            return
+    short = shortcut(waypoints, graph, rng, p.shortcut_attempts, fine_valid)
     outcome.path_length = path_length([w[0] for w in short])
     dense = densify(short, p.waypoint_step)
     steps = manipulation_steps(dense, graph)

@@ -30,6 +30,7 @@ class RrtParams:
     resolution: float = 0.01         # rad (m) per joint between collision-checked configurations
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
+    link_trees: int = 4              # a new node tries to join at most this many nearest other trees
 
 
 @dataclass
@@ -120,7 +121,8 @@ class MultiTreeRRT:
         """Try to join `node` with each other tree that has nodes in its state (RRT-Connect)."""
         state = self.forest.state[node]
         q = self.forest.q[node]
-        for other in self.forest.nearest_per_tree(state, q, exclude_root=self.forest.root(node)):
+        others = self.forest.nearest_per_tree(state, q, exclude_root=self.forest.root(node))
+        for other in others[:self.params.link_trees]:
             if self.forest.same_tree(other, node):
                 continue   # merged meanwhile through another tree
             reached_node, reached = self._grow_from(other, q, None)
@@ -128,9 +130,15 @@ class MultiTreeRRT:
                 # The tree of `other` walked all the way: the new end node coincides with `node`.
                 self.forest.connect(reached_node, node)
 
+    def _pick_transition(self):
+        """A transition drawn with probability ~ (successes + 1) / (attempts + 2): handles that
+        cannot work at a placement (a bottom grasp on the table) stop eating IK time."""
+        stats = self.transitions.stats
+        weights = np.array([(stats[k][0] + 1.0) / (stats[k][1] + 2.0) for k in range(len(self.graph.transitions))])
+        return self.graph.transitions[int(self.rng.choice(len(weights), p=weights / weights.sum()))]
+
     def _sample_transition(self) -> bool:
-        graph = self.graph
-        transition = graph.transitions[self.rng.integers(len(graph.transitions))]
+        transition = self._pick_transition()
         seed = self.q_start if self.rng.random() < self.params.seed_ik_from_start else None
         sample = self.transitions.sample(transition, self.rng, seed_q=seed)
         if sample is None:
@@ -205,14 +213,34 @@ class MultiTreeRRT:
                             self._waypoints(start, goal))
 
     def _waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool]]:
-        out: list[tuple[np.ndarray, int, bool]] = []
+        return [(q, state, locked) for q, state, locked, _ in self._chain_waypoints(start, goal)]
+
+    def _chain_waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool, tuple[int, int] | None]]:
+        """Waypoints start -> goal, each with the forest edge (a, b) whose motion ends at it."""
+        out: list[tuple[np.ndarray, int, bool, tuple[int, int] | None]] = []
         chain = self.forest.path(start, goal)
         for k, (node, edge) in enumerate(chain):
+            link = (chain[k - 1][0], node) if k > 0 else None
             if edge is not None and edge.via:
                 for q, state in edge.via:
-                    out.append((q, state, True))
+                    out.append((q, state, True, link))
             # Nodes at either end of a transition edge are its pre-grasp / lift: lock them too.
             locked = bool(edge is not None and edge.via) or (
                 k + 1 < len(chain) and bool(chain[k + 1][1] is not None and chain[k + 1][1].via))
-            out.append((self.forest.q[node], self.forest.state[node], locked))
+            out.append((self.forest.q[node], self.forest.state[node], locked, link))
         return out
+
+    def invalid_edges(self, segment_valid: Callable[[np.ndarray, np.ndarray, int], bool]) -> list[tuple[int, int]]:
+        """Edges of the current start-goal path whose motion fails `segment_valid(q0, q1, state)`
+        (a finer check than the search's)."""
+        bad = []
+        waypoints = self._chain_waypoints(self._start, self._goal)
+        for (q0, s0, _, _), (q1, s1, _, link) in zip(waypoints, waypoints[1:]):
+            if s0 == s1 and link is not None and link not in bad and not segment_valid(q0, q1, s0):
+                bad.append(link)
+        return bad
+
+    def drop_edges(self, edges: list[tuple[int, int]]) -> None:
+        for a, b in edges:
+            self.forest.remove_edge(a, b)
+        self.forest.rebuild_trees()

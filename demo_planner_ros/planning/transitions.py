@@ -51,6 +51,9 @@ class TransitionSampler:
         self.params = params or TransitionParams()
         self.attempts = 0
         self.successes = 0
+        # Per transition index of the graph: [successes, attempts].
+        self.stats = [[0, 0] for _ in graph.transitions]
+        self._index = {id(t): k for k, t in enumerate(graph.transitions)}
 
     def object_pose(self, transition: Transition) -> pin.SE3:
         """Resting pose of the picked object at the transition (before the pick or after the release)."""
@@ -62,6 +65,8 @@ class TransitionSampler:
     def sample(self, transition: Transition, rng: np.random.Generator,
                seed_q: np.ndarray | None = None) -> TransitionSample | None:
         self.attempts += 1
+        record = self.stats[self._index[id(transition)]]
+        record[1] += 1
         p = self.params
         placement_state, grasp_state = transition.placement, transition.grasp
         in_placement = self.graph.checker(placement_state)
@@ -84,5 +89,6 @@ class TransitionSampler:
         if q_lift is None or not in_grasp.segment_valid(q_contact, q_lift, p.resolution):
             return None
         self.successes += 1
+        record[0] += 1
         return TransitionSample(transition, ((q_pre, placement_state), (q_contact, placement_state),
                                              (q_contact, grasp_state), (q_lift, grasp_state)))

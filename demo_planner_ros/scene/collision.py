@@ -173,7 +173,7 @@ class StateValidityChecker:
         self.geometry_model = gm
         self.data = robot_model.createData()
         self.geometry_data = gm.createData()
-        self._pool: pin.GeometryPool | None = None
+        self._pool = None
         # Time spent and configurations checked, for the planner's profile.
         self.seconds = 0.0
         self.checks = 0
@@ -205,8 +205,8 @@ class StateValidityChecker:
         if self.static_collisions:
             return False
         start = time.perf_counter()
-        colliding = pin.computeCollisions(self.model, self.data, self.geometry_model, self.geometry_data,
-                                          q, True)
+        colliding = pin.computeCollisionsInParallel(1, self._batch_pool(), np.asfortranarray(q[:, None]),
+                                                    True, False)[0]
         self.seconds += time.perf_counter() - start
         self.checks += 1
         return not colliding
@@ -222,9 +222,13 @@ class StateValidityChecker:
                 out.append((names[p.first], names[p.second]))
         return out
 
-    def _batch_pool(self) -> pin.GeometryPool:
+    def _batch_pool(self) -> "pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager":
+        """A pool of broad-phase managers (an AABB tree per thread over this state's geometry): the
+        same answers as a plain GeometryPool, 3-8 times faster here because most pairs are far apart
+        (measured by `demo-planner bench-collision`)."""
         if self._pool is None:
-            self._pool = pin.GeometryPool(self.model, self.geometry_model, max(1, self.num_threads))
+            self._pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(
+                self.model, self.geometry_model, max(1, self.num_threads))
         return self._pool
 
     def are_valid(self, configurations: np.ndarray) -> np.ndarray:

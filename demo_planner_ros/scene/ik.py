@@ -12,6 +12,12 @@ from typing import Callable
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
+
+
+def _cholesky_solve(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    _, x, info = dposv(a, b)
+    return x, info
 
 
 @dataclass
@@ -29,6 +35,8 @@ class IkStats:
 
 @dataclass
 class IkParams:
+    # Grasps at a handle near furniture converge slowly (joint limits bind): 80 iterations find 3x
+    # more of them than 40 (panda, side grasp on the table). Cheap targets use fewer (samplers).
     max_iterations: int = 80
     translation_tolerance: float = 1e-4   # m
     rotation_tolerance: float = 1e-3      # rad
@@ -58,24 +66,33 @@ class InverseKinematics:
 
     def _descend(self, q: np.ndarray, target: pin.SE3) -> tuple[np.ndarray, bool]:
         model, data, p = self._model, self._data, self.params
+        active, lower, upper = self._active, self._lower, self._upper
+        damping = p.damping * np.eye(6)
+        tol_t2, tol_r2 = p.translation_tolerance ** 2, p.rotation_tolerance ** 2
+        q = q.copy()
         for _ in range(p.max_iterations):
-            pin.forwardKinematics(model, data, q)
-            current = pin.updateFramePlacement(model, data, self._frame)
+            # One pass: forward kinematics and joint Jacobians; the frame's placement and Jacobian follow.
+            pin.computeJointJacobians(model, data, q)
+            offset = pin.updateFramePlacement(model, data, self._frame).actInv(target)
             # Error of the current pose seen from the target, in the current (local) frame.
-            error = pin.log6(current.actInv(target)).vector
-            if (np.linalg.norm(error[:3]) < p.translation_tolerance
-                    and np.linalg.norm(error[3:]) < p.rotation_tolerance):
+            error = pin.log6(offset).vector
+            if error[:3] @ error[:3] < tol_t2 and error[3:] @ error[3:] < tol_r2:
                 return q, True
-            jac = pin.computeFrameJacobian(model, data, q, self._frame, pin.LOCAL)[:, self._active]
-            jac = pin.Jlog6(current.actInv(target)) @ jac
-            step = jac.T @ np.linalg.solve(jac @ jac.T + p.damping * np.eye(6), error)
-            biggest = float(np.max(np.abs(step)))
+            jac = pin.Jlog6(offset) @ pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)[:, active]
+            # Damped least squares: J^T (J J^T + lambda I)^-1 e, with LAPACK's Cholesky solve (the
+            # numpy wrapper costs more than the 6x6 solve itself).
+            x, info = _cholesky_solve(jac @ jac.T + damping, error)
+            if info != 0:
+                return q, False
+            step = jac.T @ x
+            biggest = max(step.max(), -step.min())
             if biggest > p.max_step:
                 step *= p.max_step / biggest
-            q = q.copy()
-            q[self._active] += step
-            np.clip(q, self._lower, self._upper, out=q)
-        return q, False
+            q[active] += step
+            np.minimum(np.maximum(q, lower, out=q), upper, out=q)
+        pin.forwardKinematics(model, data, q)
+        error = pin.log6(pin.updateFramePlacement(model, data, self._frame).actInv(target)).vector
+        return q, bool(error[:3] @ error[:3] < tol_t2 and error[3:] @ error[3:] < tol_r2)
 
     def solve(self, target: pin.SE3, rng: np.random.Generator, seed_q: np.ndarray | None = None,
               restarts: int = 8, accept: Callable[[np.ndarray], bool] | None = None) -> np.ndarray | None:

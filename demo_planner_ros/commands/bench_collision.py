@@ -1,0 +1,105 @@
+"""`demo-planner bench-collision`: collision-check and IK speed per robot on a task (default shelf_3).
+
+For each robot, in one process, side by side: checks per second of a single configuration
+(narrow phase over every pair, `pin.computeCollisions`), of a batch through a plain `GeometryPool`
+and through the broad-phase pool the planner uses, plus IK success rate and time per solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", default="shelf_3")
+    parser.add_argument("--robots", default="panda,ur5,iiwa")
+    parser.add_argument("--robot-pose", type=int, default=0)
+    parser.add_argument("--configurations", type=int, default=4000, help="random configurations per robot")
+    parser.add_argument("--ik-targets", type=int, default=200, help="IK problems per robot")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+
+
+def bench_robot(task, robot: str, pose_id: int, n: int, n_ik: int, seed: int) -> dict:
+    import numpy as np
+    import pinocchio as pin
+
+    from demo_planner_ros.scene.ik import InverseKinematics
+    from demo_planner_ros.scene.scene import Scene
+
+    scene = Scene(task, robot, pose_id)
+    checker = scene.checker(0)
+    rng = np.random.default_rng(seed)
+    q = np.stack([scene.robot.random_configuration(rng) for _ in range(n)])
+    batch = np.asfortranarray(q.T)
+
+    start = time.perf_counter()
+    single = np.array([pin.computeCollisions(checker.model, checker.data, checker.geometry_model,
+                                             checker.geometry_data, qi, True) for qi in q])
+    t_single = time.perf_counter() - start
+
+    pool = pin.GeometryPool(checker.model, checker.geometry_model, 1)
+    start = time.perf_counter()
+    pooled = pin.computeCollisionsInParallel(1, pool, batch, True, False)
+    t_pool = time.perf_counter() - start
+
+    start = time.perf_counter()
+    broad = ~checker.are_valid(q)
+    t_broad = time.perf_counter() - start
+
+    start = time.perf_counter()
+    broad_single = np.array([not checker.is_valid(qi) for qi in q[: n // 4]])
+    t_broad_single = time.perf_counter() - start
+
+    pool2 = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(checker.model, checker.geometry_model, 2)
+    start = time.perf_counter()
+    broad2 = pin.computeCollisionsInParallel(2, pool2, batch, True, False)
+    t_broad2 = time.perf_counter() - start
+
+    agree = bool(np.array_equal(single, pooled) and np.array_equal(single, broad)
+                 and np.array_equal(single, broad2) and np.array_equal(single[: n // 4], broad_single))
+
+    ik = InverseKinematics(scene.robot)
+    targets = [scene.robot.gripper_pose(scene.robot.random_configuration(rng)) for _ in range(n_ik)]
+    errors = []
+    for target in targets:
+        solution = ik.solve(target, rng, restarts=4)
+        if solution is not None:
+            reached = scene.gripper_pose(solution)
+            errors.append(np.linalg.norm(pin.log6(reached.actInv(target)).vector))
+    return {
+        "robot": robot, "pairs": checker.num_pairs, "colliding_share": float(single.mean()),
+        "single_per_s": n / t_single, "batch_geometry_pool_per_s": n / t_pool,
+        "batch_broadphase_per_s": n / t_broad, "single_broadphase_per_s": (n // 4) / t_broad_single,
+        "batch_broadphase_2_threads_per_s": n / t_broad2, "answers_agree": agree,
+        "ik_success_rate": ik.stats.success_rate, "ik_ms_per_solve": 1e3 * ik.stats.seconds / ik.stats.calls,
+        "ik_max_error": float(max(errors)) if errors else None,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.scene.task import load_task
+
+    task = load_task(args.task)
+    rows = [bench_robot(task, r.strip(), args.robot_pose, args.configurations, args.ik_targets, args.seed)
+            for r in args.robots.split(",") if r.strip()]
+    if args.json:
+        print(json.dumps({"task": task.name, "robot_pose": args.robot_pose, "rows": rows}, indent=2))
+        return 0
+    print(f"task {task.name}, robot pose {args.robot_pose}, {args.configurations} random configurations per "
+          f"robot (collision checks per second; ratios against the single narrow-phase check)")
+    header = (f"{'robot':<7} {'pairs':>5} {'coll.':>6} {'single':>9} {'pool':>9} {'broad':>9} {'x':>5} "
+              f"{'broad 1':>9} {'broad 2T':>9} {'agree':>5} {'IK ok':>6} {'IK ms':>6}")
+    print(header)
+    for r in rows:
+        print(f"{r['robot']:<7} {r['pairs']:>5} {r['colliding_share']:>6.2f} {r['single_per_s']:>9.0f} "
+              f"{r['batch_geometry_pool_per_s']:>9.0f} {r['batch_broadphase_per_s']:>9.0f} "
+              f"{r['batch_broadphase_per_s'] / r['single_per_s']:>5.1f} {r['single_broadphase_per_s']:>9.0f} "
+              f"{r['batch_broadphase_2_threads_per_s']:>9.0f} {str(r['answers_agree']):>5} "
+              f"{r['ik_success_rate']:>6.2f} {r['ik_ms_per_solve']:>6.2f}")
+    print("single = pin.computeCollisions per configuration; pool = computeCollisionsInParallel with a "
+          "GeometryPool (1 thread); broad = with the planner's broad-phase pool (1 thread); broad 1 = the "
+          "planner's is_valid one at a time; broad 2T = broad-phase pool with 2 threads; IK: 5 tries per target")
+    return 0
