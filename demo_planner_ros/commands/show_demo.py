@@ -1,0 +1,34 @@
+"""`demo-planner show-demo BAG --out FILE.png`: draw a demonstration bag (scene, trajectories, contacts)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="demonstration MCAP bag")
+    parser.add_argument("--out", required=True, help="PNG file to write")
+    parser.add_argument("--task", default=None, help="task name or YAML (default: the bag's metadata 'task')")
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+    from demo_planner_ros.demonstration.plot import plot_demonstration
+    from demo_planner_ros.scene.task import TaskError, load_task
+
+    contents = read_demonstration_bag(args.bag)
+    for w in contents.warnings:
+        print(f"warning: {w}")
+    name = args.task or contents.metadata.get("task") or None
+    task = None
+    if name:
+        task = load_task(name)
+    else:
+        print("warning: no task given and none in the bag's metadata; drawing without furniture")
+    if task is not None:
+        unknown = [o for o in contents.demonstration.object_ids if o not in task.object_ids]
+        if unknown:
+            raise TaskError(f"bag objects {', '.join(unknown)} are not in task {task.name}")
+    out = plot_demonstration(contents.demonstration, args.out, task, contents.ground_truth)
+    print(f"wrote {out}")
+    return 0
