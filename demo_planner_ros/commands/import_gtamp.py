@@ -1,0 +1,67 @@
+"""`demo-planner import-gtamp DEMO.pkl --robot-poses ROBOT=POSES.pkl ... --name NAME --out DIR`:
+a GuidedTAMPBenchmark recording as DIR/NAME.yaml (task) + DIR/NAME.mcap (its demonstration bag)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _robot_poses(text: str) -> tuple[str, str]:
+    robot, sep, path = text.partition("=")
+    if not sep or not robot or not path:
+        raise argparse.ArgumentTypeError(f"expected ROBOT=POSES.pkl, got {text!r}")
+    return robot.strip(), path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("demo", help="the benchmark's demonstration pickle, e.g. tasks/data/shelf_0.pkl")
+    parser.add_argument("--robot-poses", type=_robot_poses, action="append", default=[],
+                        metavar="ROBOT=POSES.pkl",
+                        help="robot (panda, ur5, kuka_iiwa, kmr_iiwa) and its base-pose pickle; repeatable")
+    parser.add_argument("--name", required=True, help="task name (also the file names)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--description", default=None, help="task description (default: from the file)")
+    parser.add_argument("--no-check", action="store_true", help="skip the start/goal collision check")
+    parser.add_argument("--strict", action="store_true",
+                        help="fail (exit 1) when a robot base pose's start or goal state collides")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.demonstration.gtamp_import import GtampImportError, import_gtamp
+
+    files: dict[str, str] = {}
+    for robot, path in args.robot_poses:
+        if robot in files:
+            raise GtampImportError(f"--robot-poses: robot {robot} given twice")
+        files[robot] = path
+    result = import_gtamp(args.demo, files, args.name, args.out, args.description, check=not args.no_check)
+    bad = [c for c in result.pose_checks if not c.valid]
+    task = result.task
+    if args.json:
+        print(json.dumps({
+            "task": str(result.yaml_path), "bag": str(result.bag_path),
+            "objects": [{"id": o.id, "type": o.type, "supports": [p.support for p in o.placements]}
+                        for o in task.objects],
+            "sequence": task.sequence,
+            "robots": {r: len(p) for r, p in task.robots.items()},
+            "max_snap": result.max_snap,
+            "demo_offsets_m": result.demo_offsets,
+            "colliding_poses": [{"robot": c.robot, "pose_id": c.pose_id} for c in bad],
+            "warnings": result.warnings,
+        }, indent=2))
+    else:
+        print(f"wrote {result.yaml_path} and {result.bag_path}")
+        for o in task.objects:
+            print(f"  {o.id} ({o.type}): " + " -> ".join(p.support for p in o.placements))
+        print(f"  sequence: {', '.join(task.sequence)}; robots: "
+              + ", ".join(f"{r} ({len(p)} poses)" for r, p in task.robots.items()))
+        print(f"  subgoals kept within {result.max_snap * 1000:.4f} mm of the recording")
+        for oid, (first, last) in result.demo_offsets.items():
+            print(f"  {oid}: first demo frame {first * 1000:.1f} mm from the start subgoal, "
+                  f"last frame {last * 1000:.1f} mm from the goal subgoal")
+        for w in result.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+    return 1 if args.strict and bad else 0
