@@ -1,0 +1,194 @@
+"""`plan_client "<yaml request>"`: what `ros2 service call /planner_node/plan
+demo_planner_msgs/srv/PlanFromDemonstration "<yaml>"` does, without the ros2 CLI.
+
+    plan_client "{task: shelf_1, planner: demo_guided, wait: true}" [--service /planner_node/plan]
+                [--timeout S] [--brief]
+
+Prints the response as YAML. Exit status: 0 accepted (and, with wait, solved); 1 refused or failed;
+2 bad request text; 3 service not found or no answer in time.
+
+`PlanClient` is the same client as a class (used by `demo-planner demo` and the tests): one node on
+its own executor, spun only while a call or a wait is in progress (no background thread).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+import rclpy.utilities
+import yaml
+from demo_planner_msgs.msg import PlanResult
+from demo_planner_msgs.srv import PlanFromDemonstration
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from demo_planner_ros.ros.conversions import FieldError, message_to_data, set_message_fields
+
+DEFAULT_SERVICE = "/planner_node/plan"
+RESULT_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+
+
+class ServiceUnavailable(RuntimeError):
+    """The service was not found, or did not answer in time."""
+
+
+def request_from_yaml(text: str) -> PlanFromDemonstration.Request:
+    """Request from YAML flow or block text (`{task: shelf_1, wait: true}`); FieldError if malformed."""
+    try:
+        values = yaml.safe_load(text) if text.strip() else {}
+    except yaml.YAMLError as exc:
+        raise FieldError(f"request is not valid YAML: {exc}") from None
+    return set_message_fields(PlanFromDemonstration.Request(), values or {}, "PlanFromDemonstration request")
+
+
+def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = False) -> str:
+    data = message_to_data(response)
+    if brief:
+        points = data["result"]["trajectory"]["points"]
+        data["result"]["trajectory"]["points"] = f"<{len(points)} points>"
+    return yaml.safe_dump(data, sort_keys=False, width=120)
+
+
+def base_name(service: str) -> str:
+    """/planner_node/plan -> /planner_node (the node's other interfaces sit next to its service)."""
+    return service.rsplit("/", 1)[0] or "/"
+
+
+class PlanClient:
+    """Client of one planner node: ~/plan, ~/cancel, ~/clear_demonstration, and ~/status, ~/result."""
+
+    def __init__(self, service: str = DEFAULT_SERVICE, context: Context | None = None,
+                 node_name: str | None = None):
+        self._own_context = context is None
+        if context is None:
+            context = Context()
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        self.context = context
+        self.node = rclpy.create_node(node_name or f"plan_client_{os.getpid()}", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        base = base_name(service)
+        self.service = service
+        self._plan = self.node.create_client(PlanFromDemonstration, service)
+        self._cancel = self.node.create_client(Trigger, f"{base}/cancel")
+        self._clear = self.node.create_client(Trigger, f"{base}/clear_demonstration")
+        self.statuses: list[dict[str, str]] = []
+        self.results: list[PlanResult] = []
+        self.node.create_subscription(DiagnosticArray, f"{base}/status", self._on_status, RESULT_QOS)
+        self.node.create_subscription(PlanResult, f"{base}/result", self.results.append, RESULT_QOS)
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.statuses.append({kv.key: kv.value for kv in status.values})
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        if self._own_context:
+            self.context.try_shutdown()
+
+    def __enter__(self) -> "PlanClient":
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------------------ calls
+    def wait_for_service(self, timeout: float = 10.0) -> bool:
+        """True once ~/plan (and its siblings) are discovered, spinning meanwhile."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(c.service_is_ready() for c in (self._plan, self._cancel, self._clear)):
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return False
+
+    def _call(self, client: Any, request: Any, timeout: float) -> Any:
+        started = time.monotonic()
+        if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
+            raise ServiceUnavailable(f"service {client.service_name} not found")
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=max(0.0, timeout - (time.monotonic() - started)))
+        if not future.done():
+            client.remove_pending_request(future)
+            raise ServiceUnavailable(f"no answer from {client.service_name} within {timeout:g} s")
+        return future.result()
+
+    def plan(self, request: PlanFromDemonstration.Request | dict | None = None, timeout: float = 120.0,
+             **fields: Any) -> PlanFromDemonstration.Response:
+        """Call ~/plan with a request (message, mapping, or keyword fields)."""
+        if not isinstance(request, PlanFromDemonstration.Request):
+            request = set_message_fields(PlanFromDemonstration.Request(), {**(request or {}), **fields})
+        return self._call(self._plan, request, timeout)
+
+    def plan_async(self, request: PlanFromDemonstration.Request | dict | None = None, **fields: Any) -> Any:
+        """Send a ~/plan request and return its rclpy Future (spin `executor` to complete it)."""
+        if not isinstance(request, PlanFromDemonstration.Request):
+            request = set_message_fields(PlanFromDemonstration.Request(), {**(request or {}), **fields})
+        return self._plan.call_async(request)
+
+    def cancel(self, timeout: float = 5.0) -> Trigger.Response:
+        return self._call(self._cancel, Trigger.Request(), timeout)
+
+    def clear_demonstration(self, timeout: float = 5.0) -> Trigger.Response:
+        return self._call(self._clear, Trigger.Request(), timeout)
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Spin until condition() holds (True) or the timeout passes (False)."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() >= deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def result_of(self, job_id: int, timeout: float) -> PlanResult | None:
+        """The ~/result message of a job, waiting for it up to `timeout`."""
+        found = lambda: next((r for r in self.results if r.job_id == job_id), None)  # noqa: E731
+        self.spin_until(lambda: found() is not None, timeout)
+        return found()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="plan_client", description=__doc__.split("\n\n")[0])
+    parser.add_argument("request", nargs="?", default="{}",
+                        help='request fields as YAML, e.g. "{task: shelf_1, planner: keypoint, wait: true}"')
+    parser.add_argument("--service", default=DEFAULT_SERVICE, help=f"service name (default {DEFAULT_SERVICE})")
+    parser.add_argument("--timeout", type=float, default=None,
+                        help="seconds to wait for the answer (default: max_planning_time + 30, or 120)")
+    parser.add_argument("--brief", action="store_true", help="print the trajectory's point count, not its points")
+    args = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
+    try:
+        request = request_from_yaml(args.request)
+    except FieldError as exc:
+        print(f"plan_client: error: {exc}", file=sys.stderr)
+        return 2
+    timeout = args.timeout or ((request.max_planning_time + 30.0) if request.max_planning_time > 0 else 120.0)
+    print(f"requester: making request: {yaml.safe_dump(message_to_data(request), default_flow_style=True).strip()}")
+    try:
+        with PlanClient(args.service) as client:
+            response = client.plan(request, timeout=timeout)
+    except ServiceUnavailable as exc:
+        print(f"plan_client: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        return 130
+    print("response:")
+    print(response_to_yaml(response, args.brief), end="")
+    ok = response.accepted and (not request.wait or response.result.success)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
