@@ -1,0 +1,407 @@
+"""Figures and tables of a sweep's results.jsonl.
+
+Statistics per cell (task, robot, planner):
+- success rate over all runs;
+- planning time and iterations over all runs (a failed run counts with the time it used, usually the
+  limit, so a planner cannot look fast by failing early);
+- path length over the solved runs only (a failed run has none).
+Figures (matplotlib, Agg): one PNG per metric with a panel per task, robots on the x axis and planners
+side by side (median bars, whiskers 25th-75th percentile); one PNG per task x robot with bars per
+robot base pose for each planner (the thesis's figures 5.2-5.7); a heat map for a noise sweep.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from demo_planner_ros.benchmark.records import read_results
+
+PLANNER_ORDER = ("demo_guided", "keypoint", "hpp")
+PLANNER_COLORS = {"demo_guided": "#1f77b4", "keypoint": "#ff7f0e", "hpp": "#2ca02c"}
+OURS = ("demo_guided", "keypoint")
+NOISE_PARAMS = ("translation_noise", "rotation_noise")
+
+
+def _ordered(names: Iterable[str], order: Iterable[str] = ()) -> list[str]:
+    order = list(order)
+    names = set(names)
+    return [n for n in order if n in names] + sorted(n for n in names if n not in order)
+
+
+def _median(values: list[float]) -> float:
+    return float(np.median(values)) if values else math.nan
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else math.nan
+
+
+@dataclass
+class CellStats:
+    runs: int
+    solved: int
+    success_rate: float
+    median_time: float
+    p90_time: float
+    p25_time: float
+    p75_time: float
+    median_iterations: float
+    p25_iterations: float
+    p75_iterations: float
+    median_path_length: float        # solved runs only
+    p25_path_length: float
+    p75_path_length: float
+    time_per_iteration: float        # total time / total iterations, NaN without iterations
+    profile_share: dict[str, float] = field(default_factory=dict)   # collision/ik/other share of time
+    failures: dict[str, int] = field(default_factory=dict)          # status -> count, non-ok only
+
+
+def cell_stats(records: list[dict[str, Any]]) -> CellStats:
+    times = [float(r["planning_time"]) for r in records]
+    iters = [float(r["iterations"]) for r in records]
+    lengths = [float(r["path_length"]) for r in records if r["success"]]
+    solved = sum(bool(r["success"]) for r in records)
+    total_iters = sum(iters)
+    profile_totals: dict[str, float] = defaultdict(float)
+    for r in records:
+        for k in ("collision_s", "ik_s", "other_s"):
+            profile_totals[k] += float((r.get("profile") or {}).get(k, 0.0))
+    profiled = sum(profile_totals.values())
+    share = {k.removesuffix("_s"): v / profiled for k, v in profile_totals.items()} if profiled > 0 else {}
+    failures: dict[str, int] = defaultdict(int)
+    for r in records:
+        if r.get("status", "ok") != "ok":
+            failures[r["status"]] += 1
+    return CellStats(
+        runs=len(records), solved=solved, success_rate=solved / len(records) if records else math.nan,
+        median_time=_median(times), p90_time=_pct(times, 90), p25_time=_pct(times, 25), p75_time=_pct(times, 75),
+        median_iterations=_median(iters), p25_iterations=_pct(iters, 25), p75_iterations=_pct(iters, 75),
+        median_path_length=_median(lengths), p25_path_length=_pct(lengths, 25), p75_path_length=_pct(lengths, 75),
+        time_per_iteration=sum(times) / total_iters if total_iters > 0 else math.nan,
+        profile_share=share, failures=dict(failures))
+
+
+def group(records: list[dict[str, Any]], keys: tuple[str, ...]) -> dict[tuple, list[dict[str, Any]]]:
+    out: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        out[tuple(r[k] for k in keys)].append(r)
+    return dict(out)
+
+
+def cells(records: list[dict[str, Any]]) -> dict[tuple[str, str, str], CellStats]:
+    """(task, robot, planner) -> stats, in task, robot, planner order."""
+    grouped = group(records, ("task", "robot", "planner"))
+    tasks = _ordered({k[0] for k in grouped})
+    robots = _ordered({k[1] for k in grouped}, ("panda", "ur5", "iiwa", "kmr_iiwa"))
+    planners = _ordered({k[2] for k in grouped}, PLANNER_ORDER)
+    return {(t, r, p): cell_stats(grouped[(t, r, p)]) for t in tasks for r in robots for p in planners
+            if (t, r, p) in grouped}
+
+
+def ratio(a: float, b: float) -> float:
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    if b == 0:
+        return math.inf if a > 0 else math.nan
+    return a / b
+
+
+def fmt(value: float, digits: int = 2, suffix: str = "") -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return f"{value:.{digits}f}{suffix}"
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def hpp_ratios(stats: dict[tuple[str, str, str], CellStats]) -> list[list[str]]:
+    """Rows (task, robot, ours, success rate ours/HPP, median time HPP/ours) where both ran."""
+    rows = []
+    for (task, robot, planner), s in stats.items():
+        hpp = stats.get((task, robot, "hpp"))
+        if planner not in OURS or hpp is None:
+            continue
+        rows.append([task, robot, planner, fmt(ratio(s.success_rate, hpp.success_rate)),
+                     fmt(ratio(hpp.median_time, s.median_time))])
+    return rows
+
+
+def markdown_report(records: list[dict[str, Any]], figures: list[str], title: str = "Benchmark report") -> str:
+    stats = cells(records)
+    rows = []
+    for (task, robot, planner), s in stats.items():
+        failures = ", ".join(f"{n} {k}" for k, n in sorted(s.failures.items()))
+        rows.append([task, robot, planner, str(s.runs), fmt(100 * s.success_rate, 0, " %"),
+                     fmt(s.median_time), fmt(s.p90_time), fmt(s.median_iterations, 0),
+                     fmt(s.median_path_length), failures or "-"])
+    parts = [f"# {title}", "",
+             f"{len(records)} runs. Planning time and iterations are over all runs (a failed run counts with the "
+             "time it used); path length over solved runs only. Times in seconds.", "",
+             markdown_table(["task", "robot", "planner", "runs", "success", "median time", "p90 time",
+                             "median iterations", "median path length", "not answered"], rows)]
+    ratios = hpp_ratios(stats)
+    if ratios:
+        parts += ["", "## HPP vs ours", "",
+                  "success ratio = success rate ours / HPP; time ratio = median planning time HPP / ours "
+                  "(> 1: ours is faster).", "",
+                  markdown_table(["task", "robot", "ours", "success ratio", "time ratio"], ratios)]
+    if figures:
+        parts += ["", "## Figures", ""] + [f"![{Path(f).stem}]({f})" for f in figures]
+    return "\n".join(parts) + "\n"
+
+
+# --- figures ------------------------------------------------------------------------------------------
+
+METRICS = {   # name -> (CellStats median field, lower, upper, axis label)
+    "success_rate": ("success_rate", None, None, "success rate"),
+    "planning_time": ("median_time", "p25_time", "p75_time", "planning time [s]"),
+    "iterations": ("median_iterations", "p25_iterations", "p75_iterations", "iterations"),
+    "path_length": ("median_path_length", "p25_path_length", "p75_path_length", "path length"),
+}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _bars(ax, groups: list[Any], planners: list[str], value_of, metric: str) -> None:
+    """Grouped bars: x = groups, one bar per planner; value_of(group, planner) -> CellStats | None."""
+    mid, lo, hi, label = METRICS[metric]
+    width = 0.8 / max(1, len(planners))
+    x = np.arange(len(groups))
+    for k, planner in enumerate(planners):
+        vals, err_lo, err_hi = [], [], []
+        for g in groups:
+            s = value_of(g, planner)
+            v = getattr(s, mid) if s is not None else math.nan
+            vals.append(v)
+            if lo is not None and s is not None and not math.isnan(v):
+                err_lo.append(max(0.0, v - getattr(s, lo)))
+                err_hi.append(max(0.0, getattr(s, hi) - v))
+            else:
+                err_lo.append(0.0)
+                err_hi.append(0.0)
+        ax.bar(x + (k - (len(planners) - 1) / 2) * width, np.nan_to_num(vals), width,
+               yerr=[err_lo, err_hi] if lo is not None else None, capsize=2,
+               color=PLANNER_COLORS.get(planner), label=planner)
+    ax.set_xticks(x, [str(g) for g in groups])
+    ax.set_ylabel(label)
+    if metric == "success_rate":
+        ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _legend(fig, ax) -> None:
+    """One legend for the figure, under the title, clear of the bars."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.93), ncol=len(labels), fontsize=8,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.88))
+
+
+def plot_summary(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
+    """One PNG per metric: a panel per task, robots on x, planners side by side."""
+    plt = _pyplot()
+    stats = cells(records)
+    tasks = _ordered({k[0] for k in stats})
+    planners = _ordered({k[2] for k in stats}, PLANNER_ORDER)
+    paths = []
+    for metric in METRICS:
+        fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 0.8, 3.4), squeeze=False)
+        for ax, task in zip(axes[0], tasks):
+            robots = _ordered({k[1] for k in stats if k[0] == task}, ("panda", "ur5", "iiwa", "kmr_iiwa"))
+            _bars(ax, robots, planners, lambda r, p, t=task: stats.get((t, r, p)), metric)
+            ax.set_title(task)
+        fig.suptitle(METRICS[metric][3] + ("" if metric == "success_rate" else " (median, 25-75 %)"))
+        _legend(fig, axes[0][0])
+        path = out_dir / f"{metric}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def plot_per_pose(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
+    """One PNG per task x robot: success rate, planning time, iterations and path length per pose."""
+    plt = _pyplot()
+    paths = []
+    for (task, robot), recs in sorted(group(records, ("task", "robot")).items()):
+        by_pose = {k: cell_stats(v) for k, v in group(recs, ("robot_pose_id", "planner")).items()}
+        poses = sorted({k[0] for k in by_pose})
+        planners = _ordered({k[1] for k in by_pose}, PLANNER_ORDER)
+        fig, axes = plt.subplots(2, 2, figsize=(max(7.0, 0.5 * len(poses) * len(planners) + 3), 6.0))
+        for ax, metric in zip(axes.flat, METRICS):
+            _bars(ax, poses, planners, lambda pose, p: by_pose.get((pose, p)), metric)
+            ax.set_xlabel("robot base pose")
+            ax.set_title(METRICS[metric][3])
+        fig.suptitle(f"{task}, {robot}: per robot base pose (median, 25-75 %)")
+        _legend(fig, axes[0][0])
+        path = out_dir / f"poses_{task}_{robot}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+# --- noise sweep -------------------------------------------------------------------------------------
+
+def noise_of(record: dict[str, Any]) -> tuple[float, float] | None:
+    params = record.get("params") or {}
+    if not any(k in params for k in NOISE_PARAMS):
+        return None
+    from demo_planner_ros.planning.planner import PlannerParams
+
+    d = PlannerParams()
+    return (float(params.get("translation_noise", d.translation_noise)),
+            float(params.get("rotation_noise", d.rotation_noise)))
+
+
+def is_noise_sweep(records: list[dict[str, Any]]) -> bool:
+    return len({noise_of(r) for r in records} - {None}) > 1
+
+
+def noise_grid(records: list[dict[str, Any]]):
+    """(translations, rotations in rad, {(t, r): CellStats}) over the records with noise parameters."""
+    grouped: dict[tuple[float, float], list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        key = noise_of(r)
+        if key is not None:
+            grouped[key].append(r)
+    translations = sorted({k[0] for k in grouped})
+    rotations = sorted({k[1] for k in grouped})
+    return translations, rotations, {k: cell_stats(v) for k, v in grouped.items()}
+
+
+def plot_noise(records: list[dict[str, Any]], out_dir: Path) -> Path:
+    plt = _pyplot()
+    translations, rotations, stats = noise_grid(records)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    panels = (("success_rate", "success rate", "viridis"), ("median_iterations", "median iterations", "magma_r"))
+    for ax, (attr, title, cmap) in zip(axes, panels):
+        grid = np.full((len(translations), len(rotations)), np.nan)
+        counts = np.zeros_like(grid, dtype=int)
+        for i, t in enumerate(translations):
+            for j, r in enumerate(rotations):
+                s = stats.get((t, r))
+                if s is not None:
+                    grid[i, j] = getattr(s, attr)
+                    counts[i, j] = s.solved
+        im = ax.imshow(grid, cmap=cmap, origin="lower", aspect="auto",
+                       vmin=0 if attr == "success_rate" else None, vmax=1 if attr == "success_rate" else None)
+        for i in range(len(translations)):
+            for j in range(len(rotations)):
+                s = stats.get((translations[i], rotations[j]))
+                if s is not None:
+                    text = (f"{s.solved}/{s.runs}" if attr == "success_rate" else fmt(grid[i, j], 0))
+                    ax.text(j, i, text, ha="center", va="center", fontsize=8,
+                            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.7, "lw": 0})
+        ax.set_xticks(range(len(rotations)), [f"{np.rad2deg(r):.3g}" for r in rotations])
+        ax.set_yticks(range(len(translations)), [f"{t:.3g}" for t in translations])
+        ax.set_xlabel("rotation noise [deg]")
+        ax.set_ylabel("translation noise [m]")
+        ax.set_title(title)
+        fig.colorbar(im, ax=ax)
+    tasks = sorted({f"{r['task']}/{r['robot']}" for r in records})
+    fig.suptitle(f"demonstration noise sweep ({', '.join(tasks)}; {len(records)} runs)")
+    fig.tight_layout()
+    path = out_dir / "noise_heatmap.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def noise_markdown(records: list[dict[str, Any]], figure: str) -> str:
+    translations, rotations, stats = noise_grid(records)
+    rows = []
+    for t in translations:
+        for r in rotations:
+            s = stats.get((t, r))
+            if s is not None:
+                rows.append([f"{t:g}", f"{np.rad2deg(r):.3g}", str(s.runs), fmt(100 * s.success_rate, 0, " %"),
+                             fmt(s.median_iterations, 0), fmt(s.median_time)])
+    return ("# Demonstration noise sweep\n\n"
+            + markdown_table(["translation noise [m]", "rotation noise [deg]", "runs", "success",
+                              "median iterations", "median time [s]"], rows)
+            + f"\n\n![noise]({figure})\n")
+
+
+def make_report(results_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """Write the figures and report.md for a sweep folder (or a results.jsonl). Returns the files."""
+    results_dir = Path(results_dir)
+    records = read_results(results_dir)
+    if not records:
+        raise ValueError(f"no benchmark records in {results_dir}"
+                         + ("" if results_dir.suffix == ".jsonl" else "/results.jsonl"))
+    base = results_dir.parent if results_dir.suffix == ".jsonl" else results_dir
+    out = Path(out_dir) if out_dir else base / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    if is_noise_sweep(records):
+        fig = plot_noise(records, out)
+        md = out / "report.md"
+        md.write_text(noise_markdown(records, fig.name))
+        return [fig, md]
+    figures = plot_summary(records, out) + plot_per_pose(records, out)
+    md = out / "report.md"
+    md.write_text(markdown_report(records, [f.name for f in figures]))
+    def clean(v: Any) -> Any:   # strict JSON: NaN/inf -> null
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    (out / "cells.json").write_text(json.dumps(
+        [clean({"task": t, "robot": r, "planner": p, **vars(s)}) for (t, r, p), s in cells(records).items()],
+        indent=1))
+    return figures + [md, out / "cells.json"]
+
+
+# --- planner table (`demo-planner bench-planner`) ----------------------------------------------------
+
+def text_table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+    line = lambda cells: "  ".join(c.ljust(w) if i < 3 else c.rjust(w)  # noqa: E731
+                                   for i, (c, w) in enumerate(zip(cells, widths)))
+    return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])
+
+
+def planner_table(records: list[dict[str, Any]], a: str = "demo_guided", b: str = "keypoint") -> tuple[str, str]:
+    """(per-cell table, ratio table a/b) as aligned text: success, planning time, iterations, path
+    length, time per iteration and where the time went (collision checking, IK, the rest)."""
+    stats = cells(records)
+    header = ["task", "robot", "planner", "runs", "success", "med t [s]", "p90 t [s]", "med iter",
+              "med length", "ms/iter", "collision", "IK", "other"]
+    rows = []
+    for (task, robot, planner), s in stats.items():
+        share = s.profile_share
+        rows.append([task, robot, planner, str(s.runs), fmt(100 * s.success_rate, 0, "%"), fmt(s.median_time),
+                     fmt(s.p90_time), fmt(s.median_iterations, 0), fmt(s.median_path_length),
+                     fmt(1000 * s.time_per_iteration, 1),
+                     *(fmt(100 * share[k], 0, "%") if k in share else "-" for k in ("collision", "ik", "other"))])
+    ratio_rows = []
+    for (task, robot, planner), s in stats.items():
+        other = stats.get((task, robot, b))
+        if planner != a or other is None:
+            continue
+        ratio_rows.append([task, robot, f"{a}/{b}", fmt(ratio(s.median_iterations, other.median_iterations)),
+                           fmt(ratio(s.median_time, other.median_time)),
+                           fmt(ratio(s.success_rate, other.success_rate))])
+    ratios = text_table(["task", "robot", "ratio", "med iter", "med time", "success"], ratio_rows) \
+        if ratio_rows else ""
+    return text_table(header, rows), ratios

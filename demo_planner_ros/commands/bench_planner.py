@@ -1,0 +1,45 @@
+"""`demo-planner bench-planner`: the planner issue's table. demo_guided and keypoint side by side on
+shelf_1..3 and tunnel x panda/ur5/iiwa x poses 0-4 x seeds 1-5 (narrow with the options), run through
+the benchmark runner (records in OUT/results.jsonl), then one table per cell: success rate, planning
+time (median, 90th percentile), median iterations and path length, time per iteration and the share
+of time in collision checking / IK / the rest, plus the ratios demo_guided / keypoint."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from demo_planner_ros.commands.bench import add_sweep_arguments
+
+    add_sweep_arguments(parser, tasks="shelf_1,shelf_2,shelf_3,tunnel", robots="panda,ur5,iiwa",
+                        planners="demo_guided,keypoint", poses="0-4", seeds="1-5", max_time=180.0, out=False)
+    parser.add_argument("--out", default="results/bench_planner", help="output folder (default results/bench_planner)")
+    parser.add_argument("--table-only", action="store_true", help="print the table of OUT's records, run nothing")
+
+
+def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.benchmark.records import read_results
+    from demo_planner_ros.benchmark.report import planner_table
+    from demo_planner_ros.benchmark.runner import SweepConfig
+    from demo_planner_ros.commands.bench import execute_sweep
+    from demo_planner_ros.commands.plan import parse_params
+
+    interrupted = False
+    if not args.table_only:
+        config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
+                                   args.grace, parse_params(args.param))
+        result, _ = execute_sweep(config, args, args.out)
+        if result is None:
+            return 0
+        interrupted = result.interrupted
+    records = read_results(args.out)
+    if not records:
+        raise ValueError(f"no records in {args.out}/results.jsonl")
+    table, ratios = planner_table(records)
+    text = table + ("\n\n" + ratios if ratios else "")
+    print()
+    print(text)
+    Path(args.out, "table.txt").write_text(text + "\n")
+    return 130 if interrupted else 0
