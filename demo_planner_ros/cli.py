@@ -30,7 +30,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="demo-planner", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="demo-planner",
+        description="Plan robot manipulation tasks by following a human demonstration (core library CLI).")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (module, help_text) in SUBCOMMANDS.items():
         if importlib.util.find_spec(module) is None:
