@@ -616,6 +616,9 @@ def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pi
         default_robot=next(iter(our_robots)),
         demonstration=None,
         robot_start_q={r: benchmark_start_q(r) for r in our_robots},
+        # The subgoals are exact and the benchmark's checker compares against them: plan between
+        # them, the recording gives the in-hand motion only.
+        key_poses="task",
     )
     return ImportResult(task, demo, infos, offsets, warnings)
 

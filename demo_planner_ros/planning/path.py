@@ -127,6 +127,15 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
     return steps
 
 
+def task_reference(task) -> str:
+    """How a saved path names its task: the bundled name, else the task file's path."""
+    from demo_planner_ros.scene.task import TASKS_DIR
+
+    if task.source is None or task.source.resolve() == (TASKS_DIR / f"{task.name}.yaml").resolve():
+        return task.name
+    return str(task.source)
+
+
 @dataclass
 class ManipulationPath:
     """The planner's full answer: robot joints + object poses + state per waypoint, and steps."""
@@ -145,7 +154,7 @@ class ManipulationPath:
         scene = graph.scene
         model = scene.robot.model
         joint_names = [model.names[j] for j in range(1, model.njoints)]
-        out = cls(task=scene.task.name, robot=scene.robot.spec.name, robot_pose_id=scene.robot_pose_id,
+        out = cls(task=task_reference(scene.task), robot=scene.robot.spec.name, robot_pose_id=scene.robot_pose_id,
                   robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
                   object_ids=list(scene.object_ids))
         for q, s, _ in waypoints:

@@ -44,6 +44,7 @@ class PlannerParams:
     waypoint_step: float = 0.05               # rad per joint between saved waypoints
     reachability_attempts: int = 25           # samples per handle and pick end before a handle is given up
     sample_period: float = 0.05               # s between trajectory points
+    hpp_variant: str = "hpp"                  # HPP baseline: "hpp" or "hpp_shortcut" (random shortcut)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any] | None) -> "PlannerParams":

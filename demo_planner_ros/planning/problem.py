@@ -65,6 +65,15 @@ def build_problem(scene: Scene, demonstration: Demonstration | None,
     missing = [oid for oid in scene.object_ids if oid not in demonstration.object_ids]
     if missing:
         raise TaskError(f"demonstration of task {scene.task.name} never shows objects {', '.join(missing)}")
+    if scene.task.key_poses == "task":
+        # Placements are the task's; the demonstration gives the pick order and the in-hand motion.
+        segmentation = segment(demonstration, scene.object_types, support_surfaces_for_segmentation(scene),
+                               params or SegmentationParams(), snap=lambda oid, pose: (pose, "task"))
+        picks = [g.object_id for g in segmentation.grasps]
+        if picks != list(scene.task.sequence):
+            raise TaskError(f"demonstration picks {picks} but task {scene.task.name} expects {scene.task.sequence}")
+        return DemonstrationProblem(scene, segmentation, [g.in_hand_poses for g in segmentation.grasps], picks,
+                                    list(segmentation.warnings))
     segmentation = segment(demonstration, scene.object_types, support_surfaces_for_segmentation(scene),
                            params or SegmentationParams())
     stages = []

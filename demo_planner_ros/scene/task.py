@@ -35,6 +35,7 @@ import yaml
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 
 ROBOT_PLATFORM = "robot_platform"
+KEY_POSE_SOURCES = ("demonstration", "task")
 
 
 def _tasks_dir() -> Path:
@@ -98,6 +99,10 @@ class Task:
     robot_start_q: dict[str, list[float]] = field(default_factory=dict)
     # Region base poses are drawn from by `demo-planner sample-poses`: x, y, z, yaw -> [min, max].
     robot_sampling: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    # Where the planner's placement stages come from: "demonstration" (segmented from the bag,
+    # snapped onto supports) or "task" (these placements; the bag only gives the in-hand motion and
+    # the pick order). Imported benchmark recordings use "task": their subgoals are exact.
+    key_poses: str = "demonstration"
 
     @property
     def object_ids(self) -> list[str]:
@@ -141,6 +146,8 @@ class Task:
                     pass
             out["demonstration"] = str(demo)
         out["default_robot"] = self.default_robot
+        if self.key_poses != "demonstration":
+            out["key_poses"] = self.key_poses
         out["furniture"] = [
             {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
@@ -285,6 +292,10 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
         raise TaskError(f"default_robot: {default_robot!r} is not one of the task's robots "
                         f"({', '.join(robots)}; known robots: {', '.join(ROBOT_NAMES)})")
 
+    key_poses = str(data.get("key_poses", "demonstration"))
+    if key_poses not in KEY_POSE_SOURCES:
+        raise TaskError(f"key_poses: {key_poses!r} is not one of {', '.join(KEY_POSE_SOURCES)}")
+
     demonstration = None
     if data.get("demonstration"):
         demonstration = Path(str(data["demonstration"]))
@@ -292,7 +303,8 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
             demonstration = (source.parent / demonstration).resolve()
     return Task(name=name, description=description, furniture=furniture, objects=objects,
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
-                demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling)
+                demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
+                key_poses=key_poses)
 
 
 def bundled_task_names() -> list[str]:

@@ -362,3 +362,26 @@ def test_cli_import_then_plan_inputs(tmp_path: Path, shelf_files, capsys) -> Non
     assert cli_main(["import-gtamp", str(tmp_path / "missing.pkl"), "--robot-poses", f"panda={poses_pkl}",
                      "--name", "x", "--out", str(out)]) == 2
     assert "missing.pkl: cannot read" in capsys.readouterr().err
+
+
+def test_imported_recording_plans_between_its_exact_subgoals(tmp_path: Path, shelf_files) -> None:
+    """The benchmark's checker wants the path to start and end at the subgoals (1 mm) with the robot
+    at its initial q (1e-4): imported tasks plan between their own placements, not re-estimated ones."""
+    from demo_planner_ros.planning.planner import plan
+    from demo_planner_ros.planning.validation import validate_path
+
+    demo_pkl, poses_pkl = shelf_files
+    data = shelf_recording()
+    result = import_gtamp(demo_pkl, {"panda": poses_pkl}, "shelf_test", tmp_path / "out")
+    task = load_task(result.yaml_path)
+    assert task.key_poses == "task"
+    outcome = plan(task, "panda", 0, planner="demo_guided", seed=1, max_planning_time=30)
+    assert outcome.success, outcome.message
+    first, last = outcome.path.waypoints[0], outcome.path.waypoints[-1]
+    for waypoint, subgoal in ((first, data["subgoal_objects_poses"][0][0]), (last, data["subgoal_objects_poses"][0][-1])):
+        pose = se3_from_xyz_quat(waypoint["objects"][0][:3], waypoint["objects"][0][3:]).homogeneous
+        assert np.abs(pose[:3, 3] - subgoal[:3, 3]).max() <= 1e-3
+        assert np.abs(pose[:3, :3] - subgoal[:3, :3]).max() <= 1e-3
+    for waypoint in (first, last):
+        assert np.linalg.norm(np.array(waypoint["q"]) - BENCHMARK_INITIAL_Q["panda"]) <= 1e-4
+    assert validate_path(outcome.path).valid
