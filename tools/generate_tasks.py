@@ -92,6 +92,42 @@ def tunnel_task() -> dict:
     }
 
 
+def waiter_task() -> dict:
+    """The mobile KMR iiwa loads three objects from the table onto its platform (the "tray"), drives
+    to the shelf and unloads them onto it."""
+    from demo_planner_ros.scene.robots import robot_spec
+
+    furniture = [table("table", 0.0, 0.0), shelf("shelf", 0.0, 3.0, 1.2, math.pi / 2, True)]
+    by_id = {f["id"]: f for f in furniture}
+    tray = robot_spec("kmr_iiwa").platform_surface.polygons[0]     # in the platform link frame
+
+    def on_tray(type_id: str, xy: tuple[float, float]) -> dict:
+        pose = rest_pose_on_surface(object_type(type_id), BOTTOM_FACE[type_id], tray, xy, 0.0)
+        return {"support": "robot_platform", "pose": pose_to_dict(pose)}
+
+    layout = [("cracker_box", "YCBV_02", (0.25, 0.3), (-0.3, -0.17), (-0.3, 2.97)),
+              ("sugar_box", "YCBV_03", (0.0, 0.3), (-0.3, 0.03), (0.0, 2.97)),
+              ("mustard_bottle", "YCBV_05", (-0.25, 0.3), (-0.3, 0.2), (0.3, 2.97))]
+    objects = [{"id": oid, "type": type_id, "placements": [
+        placement(by_id, type_id, "table", "table_surface", start, 0.0),
+        on_tray(type_id, tray_xy),
+        placement(by_id, type_id, "shelf", "top_shelf_surface", goal, math.pi / 2)]}
+        for oid, type_id, start, tray_xy, goal in layout]
+    ids = [o["id"] for o in objects]
+    return {
+        "name": "waiter",
+        "description": "a mobile KMR iiwa loads three objects from the table onto its platform, drives to "
+                       "the shelf and unloads them there",
+        "demonstration": "../../bags/waiter.mcap", "default_robot": "kmr_iiwa",
+        "furniture": [dict(f, pose=pose_to_dict(f["pose"])) for f in furniture],
+        "objects": objects,
+        "sequence": ids + ids,
+        # A mobile robot's base pose offsets the origin of its x, y, yaw joints.
+        "robots": {"kmr_iiwa": {"sampling": {"x": [-0.2, 0.2], "y": [-0.2, 0.2], "z": [0.0, 0.0],
+                                             "yaw": [-0.2, 0.2]}, "base_poses": []}},
+    }
+
+
 def main() -> None:
     out = ROOT / "config" / "tasks"
     out.mkdir(parents=True, exist_ok=True)
@@ -117,6 +153,7 @@ def main() -> None:
                                 ("top_shelf_surface", (0.0, 0.84), math.pi / 2))],
                    True, "move three objects from the table into and onto a shelf"),
         tunnel_task(),
+        waiter_task(),
     ]
     for task in tasks:
         path = out / f"{task['name']}.yaml"

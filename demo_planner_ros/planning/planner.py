@@ -36,7 +36,7 @@ class PlannerParams:
 
     translation_noise: float = 0.2            # m, sigma of guided targets
     rotation_noise: float = float(np.deg2rad(1.0))   # rad
-    eta_sample_tree: float = 0.2
+    eta_sample_tree: float = 0.1             # 0.1 beat 0.2 and 0.35 on shelf_2/3 (demo_guided, panda)
     extend_step: float = 0.6
     resolution: float = 0.01                  # rad per joint, planning collision checks
     validation_resolution: float = 0.005      # rad per joint, final check of the returned path

@@ -25,7 +25,7 @@ from demo_planner_ros.scene.collision import interpolate
 
 @dataclass
 class RrtParams:
-    eta_sample_tree: float = 0.2     # probability of sampling a transition (new tree) per iteration
+    eta_sample_tree: float = 0.1     # probability of sampling a transition (new tree) per iteration
     extend_step: float = 0.6         # max joint-space distance of one extension
     resolution: float = 0.01         # rad (m) per joint between collision-checked configurations
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node

@@ -55,12 +55,13 @@ class TransitionSampler:
         self.stats = [[0, 0] for _ in graph.transitions]
         self._index = {id(t): k for k, t in enumerate(graph.transitions)}
 
-    def object_pose(self, transition: Transition) -> pin.SE3:
-        """Resting pose of the picked object at the transition (before the pick or after the release)."""
-        scene = self.graph.scene
+    def placement(self, transition: Transition):
+        """Resting placement of the picked object at the transition (before the pick or after the release)."""
         stage = transition.step if transition.kind == "grasp" else transition.step + 1
-        placement = scene.stages[stage][transition.grasp.grasp.object_id]
-        return scene.object_pose(placement)
+        return self.graph.scene.stages[stage][transition.grasp.grasp.object_id]
+
+    def object_pose(self, transition: Transition, q: np.ndarray | None = None) -> pin.SE3:
+        return self.graph.scene.object_pose(self.placement(transition), q)
 
     def sample(self, transition: Transition, rng: np.random.Generator,
                seed_q: np.ndarray | None = None) -> TransitionSample | None:
@@ -74,18 +75,31 @@ class TransitionSampler:
         if not (in_placement.state_feasible and in_grasp.state_feasible):
             return None
         handle = grasp_state.grasp.handle
-        contact = self.object_pose(transition) * handle.placement
+        scene = self.graph.scene
+        frozen = None
+        if self.placement(transition).on_robot:
+            # The object rides on the mobile base's platform: park the base (seed's or a random
+            # one) and solve for the arm only, so the handle's pose is known.
+            seed_q = (seed_q if seed_q is not None else scene.start_configuration()).copy()
+            if rng.random() < 0.5:
+                base = scene.base_q_indices
+                seed_q[base] = rng.uniform(scene.robot.lower[base], scene.robot.upper[base])
+            frozen = scene.base_q_indices
+        contact = self.object_pose(transition, seed_q) * handle.placement
         pregrasp = contact * pin.SE3(np.eye(3), np.array([-(handle.clearance + p.approach_margin), 0.0, 0.0]))
         lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, p.lift_height])) * contact
 
         q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,
-                                  accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q))
+                                  accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q),
+                                  frozen=frozen)
         if q_contact is None:
             return None
-        q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid)
+        q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,
+                              frozen=frozen)
         if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, p.resolution):
             return None
-        q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid)
+        q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid,
+                               frozen=frozen)
         if q_lift is None or not in_grasp.segment_valid(q_contact, q_lift, p.resolution):
             return None
         self.successes += 1

@@ -28,7 +28,7 @@ def with_base_pose(task: Task, robot: str, pose: pin.SE3) -> Task:
 
 
 def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Generator,
-                    attempts_per_end: int = 6) -> PoseCheck:
+                    attempts_per_end: int = 15) -> PoseCheck:
     """Whether the robot at `pose` can start, end, and do every grasp and release of the task."""
     # Imported here: planning builds on scene, not the other way round, except for this check.
     from demo_planner_ros.planning.graph import ConstraintGraph

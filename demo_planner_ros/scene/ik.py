@@ -64,9 +64,9 @@ class InverseKinematics:
         mask[list(self.robot.finger_q_indices)] = False
         self._active = np.flatnonzero(mask)
 
-    def _descend(self, q: np.ndarray, target: pin.SE3) -> tuple[np.ndarray, bool]:
+    def _descend(self, q: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
         model, data, p = self._model, self._data, self.params
-        active, lower, upper = self._active, self._lower, self._upper
+        lower, upper = self._lower, self._upper
         damping = p.damping * np.eye(6)
         tol_t2, tol_r2 = p.translation_tolerance ** 2, p.rotation_tolerance ** 2
         q = q.copy()
@@ -95,22 +95,25 @@ class InverseKinematics:
         return q, bool(error[:3] @ error[:3] < tol_t2 and error[3:] @ error[3:] < tol_r2)
 
     def solve(self, target: pin.SE3, rng: np.random.Generator, seed_q: np.ndarray | None = None,
-              restarts: int = 8, accept: Callable[[np.ndarray], bool] | None = None) -> np.ndarray | None:
+              restarts: int = 8, accept: Callable[[np.ndarray], bool] | None = None,
+              frozen: np.ndarray | None = None) -> np.ndarray | None:
         """A configuration with the gripper frame at `target` (world), within joint limits, or None.
 
         Tries `seed_q` first, then `restarts` random seeds. `accept` (e.g. a collision check) can
-        reject a converged solution, which counts as a failed attempt."""
+        reject a converged solution, which counts as a failed attempt. `frozen` q indices keep the
+        seed's values (a mobile base parked where an object rides on its platform)."""
         start = time.perf_counter()
         self.stats.calls += 1
         template = seed_q if seed_q is not None else self.robot.start_configuration()
+        active = self._active if frozen is None else np.setdiff1d(self._active, frozen)
         try:
             for attempt in range(restarts + 1):
                 if attempt == 0 and seed_q is not None:
                     q0 = seed_q.copy()
                 else:
                     q0 = template.copy()
-                    q0[self._active] = rng.uniform(self._lower[self._active], self._upper[self._active])
-                q, ok = self._descend(q0, target)
+                    q0[active] = rng.uniform(self._lower[active], self._upper[active])
+                q, ok = self._descend(q0, target, active)
                 if ok and (accept is None or accept(q)):
                     self.stats.successes += 1
                     return q

@@ -75,8 +75,11 @@ class Scene:
         self._platform_frame = self.robot.model.getFrameId(platform) if platform else None
         # Geometries of the platform link: objects resting on the tray touch them by construction.
         self._platform_geometry_ids: tuple[int, ...] = ()
+        # q indices of the mobile base (the joints that carry the platform), empty for fixed robots.
+        self.base_q_indices = np.zeros(0, dtype=int)
         if self._platform_frame is not None:
             joint = self.robot.model.frames[self._platform_frame].parentJoint
+            self.base_q_indices = np.array([self.robot.model.idx_qs[j] for j in range(1, joint + 1)], dtype=int)
             self._platform_geometry_ids = tuple(
                 i for i, g in enumerate(self.robot.collision_model.geometryObjects)
                 if g.parentJoint == joint)

@@ -193,3 +193,30 @@ def test_held_object_pose_follows_the_gripper():
         assert np.allclose(back.homogeneous, scene.gripper_pose(q).homogeneous, atol=1e-12)
     checker = scene.checker(0, Grasp("cracker_box", handle))
     assert checker.num_pairs > scene.checker(0).num_pairs // 2
+
+
+def test_waiter_task_loads_and_every_pick_is_executable_for_the_mobile_robot():
+    task = load_task("waiter")
+    assert task.default_robot == "kmr_iiwa" and len(task.sequence) == 6
+    assert sum(p.on_robot for o in task.objects for p in o.placements) == 3
+    poses = task.base_poses("kmr_iiwa")
+    assert len(poses) >= 10
+    rng = np.random.default_rng(0)
+    for pose_id in range(len(poses)):
+        scene = Scene(task, "kmr_iiwa", pose_id)
+        graph = ConstraintGraph(scene)
+        q0 = scene.start_configuration()
+        assert graph.checker(graph.start_state).is_valid(q0)
+        assert graph.checker(graph.goal_state).is_valid(q0)
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+        for j in range(graph.num_picks):
+            samples, why = find_pick_transitions(graph, sampler, j, rng, 40, q0)
+            assert why is None, f"pose {pose_id}: {why}"
+    # An object on the platform rides with the base: its world pose follows the base joints.
+    scene = Scene(task, "kmr_iiwa", 0)
+    on_tray = scene.stages[3]["cracker_box"]
+    q = scene.start_configuration()
+    moved = q.copy()
+    moved[scene.base_q_indices[0]] += 0.5
+    shift = scene.object_pose(on_tray, moved).translation - scene.object_pose(on_tray, q).translation
+    assert np.allclose(np.abs(shift), [0.5, 0.0, 0.0], atol=1e-9) or np.allclose(np.linalg.norm(shift), 0.5)
