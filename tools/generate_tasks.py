@@ -65,6 +65,7 @@ def shelf_task(name: str, objects: list[tuple], inside: bool, description: str) 
         "default_robot": "panda",
         "furniture": [dict(f, pose=pose_to_dict(f["pose"])) for f in furniture],
         "objects": objs,
+        "sequence": [o["id"] for o in objs],
         "robots": fixed_robots({"x": [-0.35, 0.35], "y": [0.05, 0.25], "z": [0.76, 0.95],
                                 "yaw": [math.pi / 2 - 0.6, math.pi / 2 + 0.6]}),
     }
@@ -87,6 +88,7 @@ def tunnel_task() -> dict:
         "demonstration": "../../bags/tunnel.mcap", "default_robot": "panda",
         "furniture": [dict(f, pose=pose_to_dict(f["pose"])) for f in furniture],
         "objects": [{"id": "sugar_box", "type": "YCBV_03", "placements": places}],
+        "sequence": ["sugar_box", "sugar_box"],
         "robots": fixed_robots({"x": [-0.25, 0.25], "y": [-0.5, -0.3], "z": [0.76, 0.95],
                                 "yaw": [math.pi / 2 - 0.5, math.pi / 2 + 0.5]}),
     }
