@@ -1,0 +1,189 @@
+"""The planner end to end on small budgets: merging trees, validity of returned paths, cancel,
+determinism, clear failures, and the demonstration-guided sampler's noise."""
+
+from __future__ import annotations
+
+import copy
+import threading
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from demo_planner_ros.cli import main as cli_main
+from demo_planner_ros.geometry import se3_from_xyzquat
+from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.path import ManipulationPath
+from demo_planner_ros.planning.planner import plan
+from demo_planner_ros.planning.problem import build_problem, load_demonstration
+from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
+from demo_planner_ros.planning.termination import CancelToken
+from demo_planner_ros.planning.validation import validate_path
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import TASKS_DIR, load_task, task_from_dict
+
+
+def test_one_object_task_merges_trees_and_returns_a_valid_executable_path():
+    outcome = plan("shelf_1", "panda", 1, planner="demo_guided", seed=1, max_planning_time=30)
+    assert outcome.success, outcome.message
+    assert outcome.num_grasps == 1 and outcome.num_trees >= 2
+    assert 0 < outcome.path_length <= outcome.path_length_before_shortcut + 1e-9
+    report = validate_path(outcome.path)
+    assert report.valid, report.problems
+    actions = [s["action"] for s in outcome.steps]
+    assert actions == ["transit", "approach", "grasp", "transfer", "release", "retreat", "transit"]
+    # The timed trajectory ends where the path ends, fingers open; closed onto the box in transfer.
+    traj = outcome.trajectory
+    assert np.allclose(traj.points[-1].positions[:7], outcome.path.waypoints[-1]["q"][:7], atol=1e-9)
+    transfer = next(s for s in traj.steps if s.action == "transfer")
+    fingers = traj.points[(transfer.first + transfer.last) // 2].positions[7:]
+    assert np.all(fingers < 0.04) and np.all(fingers > 0.03)
+    times = [p.time for p in traj.points]
+    assert np.all(np.diff(times) > 0)
+
+
+@pytest.mark.parametrize("task, planner, pose", [("shelf_2", "demo_guided", 0), ("tunnel", "keypoint", 0),
+                                                 ("tunnel", "demo_guided", 1)])
+def test_returned_paths_pass_validate(task, planner, pose):
+    outcome = plan(task, "panda", pose, planner=planner, seed=2, max_planning_time=60)
+    assert outcome.success, outcome.message
+    report = validate_path(outcome.path)
+    assert report.valid, report.problems
+    steps = outcome.path.waypoints
+    q = np.array([w["q"] for w in steps])
+    assert np.max(np.abs(np.diff(q, axis=0))) <= 0.05 + 1e-9
+
+
+def test_validate_finds_a_tampered_path(tmp_path):
+    outcome = plan("shelf_1", "panda", 0, planner="keypoint", seed=1, max_planning_time=30)
+    assert outcome.success
+    data = outcome.path.to_json()
+    # Move the resting object in the middle of the path and push one waypoint into the table.
+    bad = copy.deepcopy(data)
+    mid = len(bad["waypoints"]) // 2
+    bad["waypoints"][mid]["objects"][0][2] += 0.05
+    path = tmp_path / "bad.json"
+    ManipulationPath(**bad).save(path)
+    assert cli_main(["validate", str(path)]) == 1
+    good = tmp_path / "good.json"
+    outcome.path.save(good)
+    assert cli_main(["validate", str(good)]) == 0
+
+
+def test_cancel_stops_a_long_run_quickly():
+    cancel = CancelToken()
+    result = {}
+
+    def run():
+        # The tunnel's object cannot cross without the intermediate placement: no plan exists here.
+        result["outcome"] = plan(_task_without_tunnel_stop(), "panda", 0, planner="keypoint", seed=1,
+                                 max_planning_time=120, cancel=cancel)
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    time.sleep(3.0)
+    cancelled_at = time.perf_counter()
+    cancel.cancel()
+    thread.join(timeout=5)
+    assert not thread.is_alive()
+    assert time.perf_counter() - cancelled_at < 0.5
+    assert result["outcome"].message == "cancelled" and not result["outcome"].success
+
+
+def _task_without_tunnel_stop():
+    """Tunnel task whose box must cross in one pick: the invisible walls make it impossible."""
+    data = yaml.safe_load((TASKS_DIR / "tunnel.yaml").read_text())
+    obj = data["objects"][0]
+    obj["placements"] = [obj["placements"][0], obj["placements"][2]]
+    data["sequence"] = [obj["id"]]
+    data.pop("demonstration")
+    return task_from_dict(data)
+
+
+def test_same_seed_same_path_and_other_seed_differs():
+    a = plan("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60)
+    b = plan("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60)
+    c = plan("shelf_2", "panda", 1, planner="demo_guided", seed=4, max_planning_time=60)
+    assert a.success and b.success and c.success
+    assert a.iterations == b.iterations
+    assert np.array_equal(a.path.configurations(), b.path.configurations())
+    assert not (a.iterations == c.iterations and np.array_equal(a.path.configurations(), c.path.configurations()))
+
+
+def test_unreachable_goal_fails_naming_the_object_and_placement():
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    # The goal moved 2 m away from the robot, still on a (bigger) shelf top.
+    data["furniture"][1]["pose"]["xyz"][0] += 2.0
+    data["objects"][0]["placements"][1]["pose"]["xyz"][0] += 2.0
+    data.pop("demonstration")
+    start = time.perf_counter()
+    outcome = plan(task_from_dict(data), "panda", 0, planner="keypoint", seed=1, max_planning_time=60)
+    assert not outcome.success
+    assert "cracker_box" in outcome.message and "goal placement" in outcome.message
+    assert time.perf_counter() - start < 30
+
+
+def test_invalid_start_is_reported():
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["objects"][0]["placements"][0]["pose"]["xyz"] = [0.096, 0.104, 0.95]   # where the arm is
+    data["objects"][0]["placements"][0]["support"] = "table"
+    data.pop("demonstration")
+    task = task_from_dict(data)
+    outcome = plan(task, "panda", 0, planner="keypoint", seed=1, max_planning_time=10)
+    assert not outcome.success and "start" in outcome.message
+
+
+def test_guided_targets_follow_the_demonstration_noise():
+    scene = Scene(load_task("shelf_1"), "panda", 0)
+    problem = build_problem(scene, load_demonstration(None, scene))
+    graph = ConstraintGraph(scene, problem.picks)
+    robot = scene.robot
+    ik = InverseKinematics(robot)
+    uniform = UniformSampler(robot.lower, robot.upper, {i: 0.04 for i in robot.finger_q_indices})
+    sigma_t, sigma_r = 0.05, np.deg2rad(3.0)
+    sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses,
+                                         GuidedSamplingParams(translation_sigma=sigma_t, rotation_sigma=sigma_r))
+    state = graph.grasps[0][0]
+    rng = np.random.default_rng(0)
+    demonstrated = [se3_from_xyzquat(p) for p in problem.in_hand_poses[0]]
+    offsets, angles = [], []
+    for _ in range(600):
+        target = sampler.target_object_pose(state, rng)
+        nearest = min(demonstrated, key=lambda d: np.linalg.norm(d.translation - target.translation))
+        offsets.append(target.translation - nearest.translation)
+        angles.append(min(np.linalg.norm(pin.log3(d.rotation.T @ target.rotation)) for d in demonstrated))
+    offsets = np.array(offsets)
+    # Nearest-demonstrated-pose offsets are at most the noise (the nearest may be another frame).
+    assert np.sqrt(np.mean(np.sum(offsets ** 2, axis=1))) < sigma_t * np.sqrt(3) * 1.1
+    # Rotation noise: |N(0, s^2 I_3)| has mean s * 2 sqrt(2/pi).
+    assert np.mean(angles) < sigma_r * 2 * np.sqrt(2 / np.pi) * 1.15
+    # And the sampled configurations put the held object near those targets.
+    hits = 0
+    for _ in range(40):
+        q = sampler.sample(state, rng)
+        pose = scene.held_object_pose(q, state.grasp.handle)
+        if min(np.linalg.norm(d.translation - pose.translation) for d in demonstrated) < 3 * sigma_t * np.sqrt(3):
+            hits += 1
+    assert sampler.guided > 0 and hits >= 0.5 * 40 * sampler.guided / (sampler.guided + sampler.fallbacks)
+    # The uniform fallback never looks at the demonstration.
+    assert not np.allclose(uniform.sample(state, rng), uniform.sample(state, rng))
+
+
+def test_plan_cli_json_and_save_path(tmp_path, capsys):
+    out = tmp_path / "path.json"
+    code = cli_main(["plan", "--task", "shelf_1", "--robot", "panda", "--robot-pose", "0", "--planner",
+                     "keypoint", "--seed", "1", "--max-time", "30", "--json", "--save-path", str(out)])
+    assert code == 0
+    import json
+
+    printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("success", "message", "iterations", "planning_time", "path_length", "num_grasps", "num_trees"):
+        assert key in printed
+    saved = json.loads(out.read_text())
+    assert set(saved) == {"task", "robot", "robot_pose_id", "robot_base_pose", "joint_names", "object_ids",
+                          "waypoints", "steps"}
+    assert set(saved["waypoints"][0]) == {"q", "objects", "state", "held"}
+    assert cli_main(["plan", "--task", "shelf_1", "--planner", "nope"]) == 2
