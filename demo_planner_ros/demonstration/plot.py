@@ -4,7 +4,9 @@ timeline of the contact flags.
 Noisy poses are drawn as points, the ground truth (when the bag has it) as a line; grasp and
 release keyframes are marked (from the truth, else from the debounced noisy flags). Furniture is
 drawn as translucent boxes; the tunnel's invisible blocking walls are clipped to the view and drawn
-fainter (red). Uses the Agg backend: no display needed.
+fainter (red). A robot platform row (the tray of a waiter demonstration) is drawn by the path of its
+surface centre (its link origin lies on the floor), with the tray outline and the task's on-tray
+placements where it rests at the start and at the end. Uses the Agg backend: no display needed.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.objects import object_type
-from demo_planner_ros.scene.task import Task, load_task
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
 from demo_planner_ros.scene.types import FurniturePiece, Shape
 
 _BOX_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
@@ -90,6 +92,36 @@ def _keyframes(demo: Demonstration, truth: Demonstration | None) -> list[tuple[i
     return out
 
 
+def _platform_surface(task: Task | None):
+    """The platform surface (link frame) a robot platform row stands for."""
+    from demo_planner_ros.demonstration.synthesis import platform_surface
+    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+
+    surface = platform_surface(task) if task is not None else None
+    if surface is None:
+        surface = next(robot_spec(n).platform_surface for n in ROBOT_NAMES
+                       if robot_spec(n).platform_surface is not None)
+    return surface
+
+
+def _display_positions(demo: Demonstration, centre: np.ndarray | None) -> np.ndarray:
+    """(n, T, 3) positions to draw: object origins; the platform row's surface centre."""
+    out = demo.poses[..., :3].copy()
+    if centre is not None and ROBOT_PLATFORM in demo.object_ids:
+        j = demo.object_ids.index(ROBOT_PLATFORM)
+        q = demo.poses[j, :, 3:]
+        u, w = q[:, :3], q[:, 3:]
+        c = np.cross(u, np.broadcast_to(centre, u.shape))
+        out[j] += centre + 2.0 * (w * c + np.cross(u, c))
+    return out
+
+
+def _pose_of(v: np.ndarray):
+    import pinocchio as pin
+
+    return pin.SE3(_rotation(v[3:] / np.linalg.norm(v[3:])), np.asarray(v[:3], float))
+
+
 def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | None = None,
                        truth: Demonstration | None = None, title: str | None = None) -> Path:
     """Draw `demo` (and `truth`) over the task's furniture to a PNG file; returns the path."""
@@ -104,13 +136,22 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
     furniture: list[FurniturePiece] = [] if task is None else [
         make_furniture(f.type, f.id, f.pose, f.params) for f in task.furniture]
     colors = [plt.get_cmap("tab10")(k % 10) for k in range(demo.num_objects)]
+    has_platform = ROBOT_PLATFORM in demo.object_ids
+    surface = _platform_surface(task) if has_platform else None
+    centre = None
+    if surface is not None:
+        from demo_planner_ros.demonstration.synthesis import surface_centre
+
+        centre = surface_centre(surface)
+    shown = _display_positions(demo, centre)
+    shown_truth = None if truth is None else _display_positions(truth, centre)
 
     # View box: trajectories, placements and the furniture that is not huge (the tunnel's 10 m walls).
-    noisy = demo.poses[..., :3].reshape(-1, 3)
+    noisy = shown.reshape(-1, 3)
     noisy = noisy[np.all(np.isfinite(noisy), axis=1)]
     points = []
     if truth is not None:  # outliers of the noisy stream should not stretch the view
-        ref = truth.poses[..., :3].reshape(-1, 3)
+        ref = shown_truth.reshape(-1, 3)
         points.append(ref)
         noisy = noisy[np.all((noisy > ref.min(axis=0) - 0.3) & (noisy < ref.max(axis=0) + 0.3), axis=1)]
     points.append(noisy)
@@ -120,7 +161,7 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
                 points.append(_box_corners(s, None))
     cloud = np.concatenate(points)
     lo, hi = cloud.min(axis=0) - 0.08, cloud.max(axis=0) + 0.08
-    lo[2] = max(lo[2], min(0.5, float(np.nanmin(demo.poses[..., 2])) - 0.3))  # legs down to the floor: cut
+    lo[2] = max(lo[2], min(0.5, float(np.nanmin(shown[..., 2])) - 0.3))  # legs down to the floor: cut
     view = (lo, hi)
 
     fig = plt.figure(figsize=(13, 9.5))
@@ -159,15 +200,18 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
                 xy = np.concatenate(segments)[:, :2]
                 ax2.add_patch(Polygon(xy[_convex_hull_2d(xy)], closed=True, fill=False, edgecolor=colors[i],
                                       linewidth=0.8))
+    if surface is not None:
+        _draw_platform(ax3, ax2, demo if truth is None else truth, surface, task, colors, Line3DCollection)
     for i, oid in enumerate(demo.object_ids):
-        p = demo.poses[i, :, :3]
+        p = shown[i]
+        name = f"{oid} (tray centre)" if oid == ROBOT_PLATFORM else oid
         if truth is not None and oid in truth.object_ids:
-            tp = truth.poses[truth.object_ids.index(oid), :, :3]
-            ax3.plot(*tp.T, color=colors[i], linewidth=2.0, label=f"{oid} (truth)")
+            tp = shown_truth[truth.object_ids.index(oid)]
+            ax3.plot(*tp.T, color=colors[i], linewidth=2.0, label=f"{name} (truth)")
             ax2.plot(tp[:, 0], tp[:, 1], color=colors[i], linewidth=1.4)
-            label = f"{oid} (noisy)"
+            label = f"{name} (noisy)"
         else:
-            label = oid
+            label = name
         ax3.scatter(*p.T, s=2.5, color=colors[i], alpha=0.45, depthshade=False, label=label)
         ax2.scatter(p[:, 0], p[:, 1], s=2.0, color=colors[i], alpha=0.4)
     for i, _, grasp, release in _keyframes(demo, truth):
@@ -200,13 +244,45 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
     _timeline(axt, demo, truth, colors)
     name = task.name if task is not None else demo.metadata.get("task", "?")
     duration = demo.times[-1] - demo.times[0]
+    count = demo.num_objects - int(has_platform)
     fig.suptitle(title or f"demonstration of {name}: {demo.num_frames} frames, {duration:.1f} s, "
-                 f"{demo.num_objects} object(s)", fontsize=11)
+                 f"{count} object(s)" + (" on a moving robot platform (tray)" if has_platform else ""),
+                 fontsize=11)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def _draw_platform(ax3, ax2, source: Demonstration, surface, task: Task | None, colors: Sequence,
+                   line_collection) -> None:
+    """Tray outline at the first and the last frame, with the task's on-tray placements there."""
+    j = source.object_ids.index(ROBOT_PLATFORM)
+    valid = np.flatnonzero(np.all(np.isfinite(source.poses[j]), axis=1))
+    if valid.size == 0:
+        return
+    for f, style in ((int(valid[0]), "-"), (int(valid[-1]), "--")):
+        link = _pose_of(source.poses[j, f])
+        for polygon in surface.polygons:
+            world = np.asarray(polygon) @ link.rotation.T + link.translation
+            ring = np.vstack([world, world[:1]])
+            ax3.plot(*ring.T, color=colors[j], linewidth=1.2, linestyle=style)
+            ax2.plot(ring[:, 0], ring[:, 1], color=colors[j], linewidth=1.0, linestyle=style)
+        if task is None:
+            continue
+        for i, oid in enumerate(source.object_ids):
+            try:
+                spec, otype = task.object(oid), object_type(task.object(oid).type)
+            except (KeyError, ValueError):
+                continue
+            for placement in spec.placements:
+                if not placement.on_robot:
+                    continue
+                pose = link * placement.pose
+                segments = [e for s in otype.shapes for e in _shape_outline(s, pose.rotation, pose.translation)]
+                ax3.add_collection3d(line_collection(segments, colors=[colors[i]], linewidths=0.6, alpha=0.6,
+                                                     linestyles=style))
 
 
 def _convex_hull_2d(points: np.ndarray) -> list[int]:

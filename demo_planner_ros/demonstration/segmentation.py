@@ -6,12 +6,20 @@ hand-contact detector, so everything here is built to survive noise: contact fli
 NaN / low-confidence frames are dropped, resting poses are robust averages, and in-hand outliers are
 filtered. What cannot be repaired (two objects held at once, an object never released, a resting object
 that moves, no support under an object...) raises `DemonstrationError` naming the frame(s) and object.
+
+Moving supports: a demonstration may carry a pseudo-object that is a support in motion, e.g. the
+"robot_platform" row (a tray standing for the mobile robot's platform, as in the benchmark's waiter
+recording). It is never an object of the task and never held. An object rests on it when, over a
+rest span, its pose relative to the support (support^-1 * object, in the frames where the object
+stands within the support's polygon) is constant; that relative pose is robust-averaged and snapped
+in the support's frame, and the stage gives it in that frame (`PlacementStage.relative_to`). An
+object that moves relative to every support it could rest on is refused as before.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -45,9 +53,13 @@ class SegmentationParams:
     in_hand_window: int = 3  # half-width (valid frames) of the Hampel filter on in-hand poses
     in_hand_max_translation: float = 0.05  # m; in-hand frame this far from its window median is dropped
     in_hand_max_rotation: float = 0.35  # rad; same for rotation
+    # On a moving support an object's pose relative to it combines two estimates' noise (and the
+    # support's rotation noise acts through the lever arm to the object): the running median that
+    # detects a slide on it is longer.
+    support_motion_window: int = 31
 
     def __post_init__(self) -> None:
-        for name in ("min_contact_frames", "min_release_frames", "motion_window"):
+        for name in ("min_contact_frames", "min_release_frames", "motion_window", "support_motion_window"):
             if getattr(self, name) < 1:
                 raise ValueError(f"segmentation params: {name} must be >= 1")
         for name in ("settle_frames", "in_hand_window"):
@@ -68,17 +80,22 @@ class GraspInterval:
 
 @dataclass
 class PlacementStage:
-    poses: dict[str, pin.SE3]  # every object's resting pose in this stage, snapped
+    # Every object's resting pose in this stage, snapped: world frame, or for an object listed in
+    # `relative_to` the frame of that moving support (e.g. the robot platform link frame).
+    poses: dict[str, pin.SE3]
     supports: dict[str, str]  # object id -> name of the supporting surface
     frames: tuple[int, int]  # inclusive frame range between grasps; empty (end < start) if none
+    relative_to: dict[str, str] = field(default_factory=dict)  # object id -> moving support id
 
 
 @dataclass
 class Segmentation:
-    object_ids: list[str]
+    object_ids: list[str]  # the objects (moving supports excluded)
     placements: list[PlacementStage]  # M+1 stages
     grasps: list[GraspInterval]  # M intervals; grasps[j] goes from placements[j] to placements[j+1]
     warnings: list[str]
+    # Moving support id -> (T, 7) its cleaned world poses per frame (NaN where dropped).
+    support_tracks: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -391,13 +408,12 @@ def _clean_poses(demo: Demonstration, params: SegmentationParams, warnings: list
     return poses, valid
 
 
-def _grasp_intervals(demo: Demonstration, params: SegmentationParams, warnings: list[str]
-                     ) -> list[tuple[int, int, int]]:
-    """Debounced grasp runs (object index, first, last), time-ordered; checks the single-arm rules."""
-    times, ids = demo.times, demo.object_ids
-    clean = np.zeros_like(demo.grasped)
+def _grasp_intervals(ids: Sequence[str], grasped: np.ndarray, times: np.ndarray, params: SegmentationParams,
+                     warnings: list[str]) -> list[tuple[int, int, int]]:
+    """Debounced grasp runs (index into `ids`, first, last), time-ordered; checks the single-arm rules."""
+    clean = np.zeros_like(grasped)
     for i, oid in enumerate(ids):
-        clean[i], filled, dropped = debounce(demo.grasped[i], params.min_contact_frames,
+        clean[i], filled, dropped = debounce(grasped[i], params.min_contact_frames,
                                              params.min_release_frames)
         if filled:
             warnings.append(f"object '{oid}': ignored short release(s) in frames "
@@ -413,7 +429,7 @@ def _grasp_intervals(demo: Demonstration, params: SegmentationParams, warnings: 
             f"objects {' and '.join(held)} are held at the same time from {_frame_name(f, times)} "
             f"(frames {_frame_list(both)}); a single arm holds one object at a time")
     intervals = sorted(((i, a, b) for i in range(len(ids)) for a, b in _runs(clean[i])), key=lambda g: g[1])
-    last = demo.num_frames - 1
+    last = len(times) - 1
     for i, first, end in intervals:
         if first == 0:
             raise DemonstrationError(
@@ -426,23 +442,57 @@ def _grasp_intervals(demo: Demonstration, params: SegmentationParams, warnings: 
     return intervals
 
 
-def _check_rest_motion(oid: str, frames: np.ndarray, translations: np.ndarray, times: np.ndarray,
-                       span: tuple[int, int], params: SegmentationParams) -> None:
-    """Raise if a resting object's running-median position moves more than `max_rest_motion`."""
-    window = min(params.motion_window, len(frames))
+def _rest_motion(frames: np.ndarray, translations: np.ndarray, window: int) -> tuple[float, int, int]:
+    """Largest distance between two running medians (`window` frames) of a resting object's
+    positions, and the frames (window centres) where it is seen."""
+    window = min(window, len(frames))
     if window < 1:
-        return
+        return 0.0, -1, -1
     views = np.lib.stride_tricks.sliding_window_view(translations, window, axis=0)  # (m, 3, w)
     medians = np.median(views, axis=2)
     dist = np.linalg.norm(medians[:, None, :] - medians[None, :, :], axis=2)
-    a, b = np.unravel_index(int(np.argmax(dist)), dist.shape)
-    if dist[a, b] > params.max_rest_motion:
-        a, b = sorted((int(a), int(b)))
-        fa, fb = int(frames[a + window // 2]), int(frames[b + window // 2])
-        raise DemonstrationError(
-            f"object '{oid}' moves {100 * dist[a, b]:.1f} cm between {_frame_name(fa, times)} and "
-            f"{_frame_name(fb, times)} while no grasp of it is detected (at rest in frames "
-            f"{span[0]}-{span[1]}); quasi-static planning needs every move to happen in the hand")
+    a, b = sorted(int(v) for v in np.unravel_index(int(np.argmax(dist)), dist.shape))
+    return float(dist[a, b]), int(frames[a + window // 2]), int(frames[b + window // 2])
+
+
+def _moves_error(oid: str, motion: tuple[float, int, int], times: np.ndarray, span: tuple[int, int],
+                 support: str | None = None) -> DemonstrationError:
+    dist, fa, fb = motion
+    relative = f" relative to its moving support '{support}'" if support else ""
+    return DemonstrationError(
+        f"object '{oid}' moves {100 * dist:.1f} cm{relative} between {_frame_name(fa, times)} and "
+        f"{_frame_name(fb, times)} while no grasp of it is detected (at rest in frames "
+        f"{span[0]}-{span[1]}); quasi-static planning needs every move to happen in the hand")
+
+
+@dataclass(frozen=True)
+class _MovingSupport:
+    """A support in motion: its demonstration row, its surface in its own frame and its track."""
+
+    id: str
+    row: int
+    surface: ContactSurface  # named "<id>/<surface name>", own frame
+    plane: _SupportPlane
+    translations: np.ndarray  # (T, 3) world
+    rotations: np.ndarray  # (T, 3, 3) world
+    valid: np.ndarray  # (T,)
+    snap: Snapper
+
+
+def _default_moving_supports(demo: Demonstration, object_types: Mapping[str, ObjectType]
+                             ) -> dict[str, ContactSurface]:
+    """The robot platform row, if the demonstration has one and it is not an object: the surface of
+    the (only) robot kind with a platform."""
+    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+    from demo_planner_ros.scene.task import ROBOT_PLATFORM
+
+    if ROBOT_PLATFORM not in demo.object_ids or ROBOT_PLATFORM in object_types:
+        return {}
+    for name in ROBOT_NAMES:
+        surface = robot_spec(name).platform_surface
+        if surface is not None:
+            return {ROBOT_PLATFORM: surface}
+    return {}
 
 
 def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationParams
@@ -466,16 +516,26 @@ def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationPa
 
 
 def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: Sequence[ContactSurface],
-            params: SegmentationParams = SegmentationParams(), snap: Snapper | None = None) -> Segmentation:
+            params: SegmentationParams = SegmentationParams(), snap: Snapper | None = None,
+            moving_supports: Mapping[str, ContactSurface] | None = None) -> Segmentation:
     """Split a demonstration into M+1 snapped placement stages and M grasp intervals.
 
     object_types: object id -> its type (contact faces in the object frame).
     supports: world-frame support surfaces (polygons CCW seen from above).
-    snap: optional (object id, pose) -> (snapped pose, support name) | None; default `make_snapper`.
+    snap: optional (object id, pose) -> (snapped pose, support name) | None for the fixed supports;
+        default `make_snapper`.
+    moving_supports: demonstration rows that are supports in motion -> their surface in their own
+        frame (a stage names such a support `<row id>/<surface name>`). Default: the
+        `robot_platform` row with the robot platform's surface, when the demonstration has that row
+        and `object_types` does not name it.
     """
     times = demo.times
     _check_times(times)
-    ids = list(demo.object_ids)
+    if moving_supports is None:
+        moving_supports = _default_moving_supports(demo, object_types)
+    moving_supports = {m: s for m, s in moving_supports.items() if m in demo.object_ids}
+    ids = [oid for oid in demo.object_ids if oid not in moving_supports]
+    rows = [demo.object_ids.index(oid) for oid in ids]
     for oid in ids:
         if oid not in object_types:
             raise DemonstrationError(f"object '{oid}' of the demonstration has no object type "
@@ -485,19 +545,24 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                             params.support_distance)
     warnings: list[str] = []
     poses, valid = _clean_poses(demo, params, warnings)
-    intervals = _grasp_intervals(demo, params, warnings)
+    moving = _moving_supports(demo, moving_supports, poses, valid, {oid: object_types[oid] for oid in ids},
+                              params)
+    intervals = _grasp_intervals(ids, demo.grasped[rows], times, params, warnings)
     last_frame = demo.num_frames - 1
+    reach = {oid: max(float(np.linalg.norm(f, axis=1).max()) for f in _object_faces(object_types[oid])[0])
+             for oid in ids}
 
     # Resting poses: per object, one estimate per span between its own grasps.
-    rest: dict[str, list[tuple[pin.SE3, str]]] = {}
+    rest: dict[str, list[tuple[pin.SE3, str, str | None]]] = {}
     for i, oid in enumerate(ids):
+        row = rows[i]
         own = [(a, b) for j, a, b in intervals if j == i]
         bounds = [-1] + [x for a, b in own for x in (a, b)] + [last_frame + 1]
         rest[oid] = []
         for start, end in zip(bounds[0::2], bounds[1::2]):
             span = (start + 1, end - 1)
             frames = np.arange(span[0], span[1] + 1)
-            frames = frames[valid[i, frames]]
+            frames = frames[valid[row, frames]]
             if frames.size == 0:
                 raise DemonstrationError(
                     f"object '{oid}' has no valid pose while at rest in frames {span[0]}-{span[1]}")
@@ -509,19 +574,8 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                 warnings.append(f"object '{oid}': rest in frames {span[0]}-{span[1]} is too short to skip "
                                 f"{params.settle_frames} settling frame(s); all its frames are used")
                 settled = frames
-            t = poses[i, settled, :3]
-            _check_rest_motion(oid, settled, t, times, span, params)
-            translation, rotation, _ = robust_pose(t, quats_to_matrices(poses[i, settled, 3:]),
-                                                   params.outlier_mad_k)
-            estimate = pin.SE3(rotation, translation)
-            snapped = snap(oid, estimate)
-            if snapped is None:
-                reason = _no_support_reason(object_types[oid], estimate, supports)
-                raise DemonstrationError(
-                    f"object '{oid}' resting in frames {span[0]}-{span[1]} at "
-                    f"({translation[0]:.3f}, {translation[1]:.3f}, {translation[2]:.3f}) has no support "
-                    f"surface within {100 * params.support_distance:.0f} cm: {reason}")
-            rest[oid].append(snapped)
+            rest[oid].append(_resting_pose(oid, row, settled, span, poses, moving, snap, object_types[oid],
+                                           supports, reach[oid], times, params))
 
     grasps: list[GraspInterval] = []
     placements: list[PlacementStage] = []
@@ -530,20 +584,108 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
     for i, first, last in intervals + [(-1, last_frame + 1, last_frame + 1)]:
         stage = {oid: rest[oid][count[oid]] for oid in ids}
         placements.append(PlacementStage({oid: s[0] for oid, s in stage.items()},
-                                         {oid: s[1] for oid, s in stage.items()}, (stage_start, first - 1)))
+                                         {oid: s[1] for oid, s in stage.items()}, (stage_start, first - 1),
+                                         {oid: s[2] for oid, s in stage.items() if s[2] is not None}))
         if i < 0:
             break
         oid = ids[i]
         frames = np.arange(first, last + 1)
-        frames = frames[valid[i, frames]]
-        held, held_frames = _in_hand_poses(poses[i, frames], frames, params)
+        frames = frames[valid[rows[i], frames]]
+        held, held_frames = _in_hand_poses(poses[rows[i], frames], frames, params)
         if held_frames.size == 0:
             warnings.append(f"object '{oid}': no valid in-hand pose in grasp frames {first}-{last}")
         grasps.append(GraspInterval(oid, first, last, held, held_frames))
-        before, after = rest[oid][count[oid]][0], rest[oid][count[oid] + 1][0]
-        if np.linalg.norm(after.translation - before.translation) < 0.01 and \
+        (before, _, frame_b), (after, _, frame_a) = rest[oid][count[oid]], rest[oid][count[oid] + 1]
+        if frame_b == frame_a and np.linalg.norm(after.translation - before.translation) < 0.01 and \
                 np.linalg.norm(pin.log3(before.rotation.T @ after.rotation)) < np.radians(5):
             warnings.append(f"object '{oid}': grasp in frames {first}-{last} leaves it where it was")
         count[oid] += 1
         stage_start = last + 1
-    return Segmentation(ids, placements, grasps, warnings)
+    tracks = {}
+    for m in moving:
+        track = poses[m.row].copy()
+        track[~m.valid] = np.nan
+        tracks[m.id] = track
+    return Segmentation(ids, placements, grasps, warnings, tracks)
+
+
+def _moving_supports(demo: Demonstration, surfaces: Mapping[str, ContactSurface], poses: np.ndarray,
+                     valid: np.ndarray, object_types: dict[str, ObjectType], params: SegmentationParams
+                     ) -> list[_MovingSupport]:
+    """Tracks of the moving supports; refuses one the hand holds (after debouncing its flags)."""
+    out = []
+    for m, surface in surfaces.items():
+        row = demo.object_ids.index(m)
+        held = _runs(debounce(demo.grasped[row], params.min_contact_frames, params.min_release_frames)[0])
+        if held:
+            raise DemonstrationError(
+                f"'{m}' is a moving support (it carries objects), yet it is held in frames "
+                f"{', '.join(f'{a}-{b}' for a, b in held)}; a support is moved by the robot, not grasped")
+        named = ContactSurface(f"{m}/{surface.name}", surface.polygons)
+        rotations = np.tile(np.eye(3), (demo.num_frames, 1, 1))
+        rotations[valid[row]] = quats_to_matrices(poses[row, valid[row], 3:])
+        out.append(_MovingSupport(m, row, named, _support_planes([named])[0], poses[row, :, :3], rotations,
+                                  valid[row], make_snapper(object_types, [named], params.gap,
+                                                           params.support_distance)))
+    return out
+
+
+def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int], poses: np.ndarray,
+                  moving: Sequence[_MovingSupport], snap: Snapper, object_type: ObjectType,
+                  supports: Sequence[ContactSurface], reach: float, times: np.ndarray,
+                  params: SegmentationParams) -> tuple[pin.SE3, str, str | None]:
+    """(snapped pose, support name, moving support id or None) of one rest span.
+
+    The world frame and the frame of each moving support the object stands on (origin within its
+    polygon, in at least half the frames) are the candidates; an object at rest is still in one of
+    them. If several fit (a support that does not move during the span), the snap that corrects
+    the estimate least wins."""
+    world_t = poses[row, settled, :3]
+    world_r = quats_to_matrices(poses[row, settled, 3:])
+    options: list[tuple[str | None, np.ndarray, np.ndarray]] = []  # (frame, translations, rotations)
+    world_motion = _rest_motion(settled, world_t, params.motion_window)
+    if world_motion[0] <= params.max_rest_motion:
+        options.append((None, world_t, world_r))
+    riding: list[tuple[_MovingSupport, tuple[float, int, int]]] = []
+    for m in moving:
+        keep = m.valid[settled]
+        frames, r_m = settled[keep], m.rotations[settled[keep]]
+        rel_t = np.einsum("kji,kj->ki", r_m, world_t[keep] - m.translations[frames])  # R^T (p - t)
+        rel_r = np.einsum("kji,kjl->kil", r_m, world_r[keep])
+        d = rel_t - m.plane.origin
+        height = d @ m.plane.normal
+        inside = _points_in_polygon(d @ m.plane.basis.T, m.plane.polygon_2d) & \
+            (height >= -params.support_distance) & (height <= reach + params.support_distance)
+        if inside.sum() < max(3, 0.5 * settled.size):
+            continue
+        motion = _rest_motion(frames[inside], rel_t[inside], params.support_motion_window)
+        if motion[0] <= params.max_rest_motion:
+            options.append((m.id, rel_t[inside], rel_r[inside]))
+        else:
+            riding.append((m, motion))
+    if not options:
+        if riding:
+            m, motion = min(riding, key=lambda c: c[1][0])
+            raise _moves_error(oid, motion, times, span, m.id)
+        raise _moves_error(oid, world_motion, times, span)
+
+    results = []
+    for frame, t, r in options:
+        translation, rotation, _ = robust_pose(t, r, params.outlier_mad_k)
+        estimate = pin.SE3(rotation, translation)
+        snapper = snap if frame is None else next(m.snap for m in moving if m.id == frame)
+        results.append((frame, estimate, snapper(oid, estimate)))
+    fits = [r for r in results if r[2] is not None]
+    if not fits:
+        reasons = []
+        for frame, estimate, _ in results:
+            where = "" if frame is None else f" in the frame of '{frame}'"
+            surfaces = supports if frame is None else [next(m.surface for m in moving if m.id == frame)]
+            p = estimate.translation
+            reasons.append(f"at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){where} has no support surface within "
+                           f"{100 * params.support_distance:.0f} cm: "
+                           f"{_no_support_reason(object_type, estimate, surfaces)}")
+        raise DemonstrationError(f"object '{oid}' resting in frames {span[0]}-{span[1]} " + "; or ".join(reasons))
+    frame, estimate, (pose, name) = min(
+        fits, key=lambda r: float(np.linalg.norm(r[2][0].translation - r[1].translation)))
+    return pose, name, frame

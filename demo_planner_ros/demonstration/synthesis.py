@@ -15,15 +15,23 @@ The noisy copy adds what a pose estimator and a hand-contact detector do: Gaussi
 frame, outlier frames, NaN poses and lost frames around grasps (hand occlusion), and contact flicker.
 Every random draw comes from one `numpy.random.Generator` seeded by the caller.
 
-Placements on the robot platform (`scene.task.ROBOT_PLATFORM`) are not synthesized yet: their
-world pose needs the platform motion; `_world_pose` is the one place to add it.
+Placements on the robot platform (`scene.task.ROBOT_PLATFORM`, poses in the platform link frame):
+the demonstration then carries one more row, the pseudo-object "robot_platform" (a tray, as the TRAY
+row of the benchmark's waiter recording), whose pose is the platform link's. The demonstrator carries
+it like a waiter: it rests next to the furniture the objects of a run of platform picks come from or
+go to (the robot's start pose slid towards those placements until the tray's footprint clears all
+furniture by `platform_clearance`, yaw jittered), and between two such runs it drives there on a
+straight minimum-jerk path. Objects on it ride along rigidly (world pose = tray pose * placement). The
+tray is never flagged as grasped; its collision body is a thin box under the platform surface polygon,
+checked against the furniture (and the riding objects too) along every drive. Its estimator noise acts
+about the tray's surface centre (what a camera sees), not the link origin on the floor.
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, replace
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import coal
 import numpy as np
@@ -34,12 +42,15 @@ from demo_planner_ros.geometry import xyzquat_from_se3
 from demo_planner_ros.scene.collision import coal_geometry
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.objects import object_type
-from demo_planner_ros.scene.task import Placement, Task, load_task
-from demo_planner_ros.scene.types import FurniturePiece, ObjectType, Shape
+from demo_planner_ros.scene.robots import load_robot, robot_spec
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
+from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, ObjectType, Shape
 
 _Z = np.array([0.0, 0.0, 1.0])
 _MAX_VIA = 16  # via points of a carry route, at most
 MAX_LIFT = 1.5  # m; a route that must rise higher above its start / goal is refused
+PLATFORM_ID = ROBOT_PLATFORM  # demonstration row of the moving robot platform (the tray)
+_MAX_SLIDE = 5.0  # m; how far a tray rest pose may be slid from the placements it serves
 
 
 class SynthesisError(ValueError):
@@ -68,6 +79,13 @@ class SynthParams:
     check_oversample: int = 8                 # collision samples per frame interval
     max_attempts: int = 12
     raise_step: float = 0.03                  # m the transit rises at least after a blocked route
+    # Robot platform (tray).
+    platform_clearance: float = 0.08          # m, plan view, between a resting tray and any furniture
+    platform_yaw_jitter: float = 0.2          # rad; each rest pose turns the start yaw by up to this
+    tray_thickness: float = 0.02              # m; the tray's collision box under the surface polygon
+    drive_time_base: float = 1.0              # s; drive duration = base + length / speed + turn / rate
+    drive_speed: float = 0.5                  # m/s, mean
+    drive_turn_rate: float = 0.5              # rad/s, mean
     # Noise.
     noise: bool = True
     translation_sigma: float = 0.005          # m per axis per frame
@@ -116,10 +134,23 @@ class CarryReport:
 
 
 @dataclass
+class DriveReport:
+    """One drive of the robot platform (tray) between two rest poses, riding objects included."""
+
+    first_frame: int          # first frame the tray moves (truth)
+    last_frame: int           # frame it arrives
+    start: pin.SE3            # platform link poses
+    goal: pin.SE3
+    riding: list[str]         # objects on the tray
+    checks: list[PathCheck]   # the tray's and each riding object's
+
+
+@dataclass
 class Synthesis:
     noisy: Demonstration
     truth: Demonstration
     carries: list[CarryReport]
+    drives: list[DriveReport] = field(default_factory=list)
 
     @property
     def samples_checked(self) -> int:
@@ -230,13 +261,120 @@ def _segment_box_distance_2d(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: n
     return float(np.linalg.norm(d, axis=1).min())
 
 
-# ------------------------------------------------------------------------------------ world
-def _world_pose(placement: Placement) -> pin.SE3:
-    """World pose of a resting placement (furniture supports give it directly)."""
-    if placement.on_robot:
-        raise SynthesisError(f"placements on the robot platform ('{placement.support}') are not "
-                             "synthesized yet: the demonstrator would need the platform's motion")
-    return placement.pose
+# ------------------------------------------------------------------------------------ robot platform
+def platform_robot(task: Task) -> str | None:
+    """The robot whose platform carries the task's `robot_platform` placements (its default robot
+    if that one has a platform), or None when no placement is on the platform."""
+    if not any(p.on_robot for o in task.objects for p in o.placements):
+        return None
+    names = list(dict.fromkeys([task.default_robot, *task.robots]))
+    for name in names:
+        try:
+            if robot_spec(name).platform_surface is not None:
+                return robot_spec(name).name
+        except ValueError:
+            continue
+    raise SynthesisError(f"task {task.name} puts objects on the robot platform, but none of its robots "
+                         f"({', '.join(names)}) has one")
+
+
+def platform_surface(task: Task) -> ContactSurface | None:
+    """The platform surface (platform link frame) of `platform_robot(task)`, or None."""
+    name = platform_robot(task)
+    return None if name is None else robot_spec(name).platform_surface
+
+
+def _surface_box(surface: ContactSurface) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) corners of the axis-aligned box around a horizontal surface's polygons (own frame)."""
+    pts = np.concatenate([np.asarray(p, float) for p in surface.polygons])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def surface_centre(surface: ContactSurface) -> np.ndarray:
+    """Centre of a horizontal surface's bounding rectangle, at the surface height (own frame)."""
+    lo, hi = _surface_box(surface)
+    return np.r_[(lo[:2] + hi[:2]) / 2, hi[2]]
+
+
+def tray_object_type(surface: ContactSurface, thickness: float = 0.02) -> ObjectType:
+    """The tray as an object: a box `thickness` thick just under the surface polygon's rectangle."""
+    lo, hi = _surface_box(surface)
+    size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(thickness))
+    centre = np.r_[(lo[:2] + hi[:2]) / 2, hi[2] - thickness / 2]
+    shape = Shape("tray", "box", size, pin.SE3(np.eye(3), centre))
+    return ObjectType(PLATFORM_ID, (shape,), (), surface, (size[0] / 2, size[1] / 2, size[2] / 2))
+
+
+def platform_start_pose(task: Task, robot: str) -> pin.SE3:
+    """Platform link pose at the robot's start configuration, the mobile base loaded at identity
+    (as the benchmark loads it): the demonstration does not depend on a stored base pose."""
+    model = load_robot(robot)
+    q = np.array(task.robot_start_q.get(robot, model.start_configuration()), dtype=float)
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, q)
+    return data.oMf[model.model.getFrameId(model.spec.platform_link)].copy()
+
+
+def _yaw_pose(xyz: np.ndarray, yaw: float) -> pin.SE3:
+    return pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, yaw), np.asarray(xyz, float))
+
+
+class _Tray:
+    """Rest poses and drives of the robot platform proxy (geometry only; draws come from the caller)."""
+
+    def __init__(self, task: Task, robot: str, params: SynthParams, checker: "PathChecker"):
+        self.params, self.checker = params, checker
+        self.surface = robot_spec(robot).platform_surface
+        self.start = platform_start_pose(task, robot)
+        self.centre = surface_centre(self.surface)
+        lo, hi = _surface_box(self.surface)
+        self._footprint = coal.Box(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 3.0)  # tray, floor to 3 m
+
+    def rest_pose(self, targets: np.ndarray, yaw_offset: float) -> pin.SE3:
+        """Tray pose next to `targets` ((k, 3) world positions of the placements it serves): its
+        surface centre starts over their centroid and slides towards the robot's start pose until
+        the footprint (floor to 3 m) clears every furniture shape by `platform_clearance`."""
+        yaw = float(np.arctan2(self.start.rotation[1, 0], self.start.rotation[0, 0])) + yaw_offset
+        rotation = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
+        goal = targets[:, :2].mean(axis=0)
+        home = (self.start * pin.SE3(np.eye(3), self.centre)).translation[:2]
+        direction = home - goal
+        norm = float(np.linalg.norm(direction))
+        direction = direction / norm if norm > 1e-6 else -self.start.rotation[:2, 0]
+        offset = (rotation @ self.centre)[:2]
+        request, result = coal.DistanceRequest(), coal.DistanceResult()
+        for s in np.arange(0.0, _MAX_SLIDE, 0.01):
+            centre = goal + s * direction
+            pose = pin.SE3(rotation, np.r_[centre - offset, self.start.translation[2]])
+            prism = _transform(pin.SE3(rotation, np.r_[centre, self.start.translation[2] + 1.5]))
+            clear = True
+            for _, geom, tf in self.checker.fixed:
+                result.clear()
+                if coal.distance(self._footprint, prism, geom, tf, request, result) < self.params.platform_clearance:
+                    clear = False
+                    break
+            if clear:
+                return pose
+        raise SynthesisError(f"no place for the robot platform within {_MAX_SLIDE} m of "
+                             f"{np.round(goal, 3).tolist()} that clears the furniture")
+
+    def drive(self, a: pin.SE3, b: pin.SE3, jitter: float) -> tuple[float, Callable[[np.ndarray], np.ndarray]]:
+        """(duration, poses(times) -> (k, 7) link poses) of a straight minimum-jerk drive a -> b."""
+        p = self.params
+        length = float(np.linalg.norm(b.translation - a.translation))
+        turn = float(np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)))
+        duration = (p.drive_time_base + length / p.drive_speed + turn / p.drive_turn_rate) * jitter
+        qa, qb = xyzquat_from_se3(a)[3:], xyzquat_from_se3(b)[3:]
+
+        def poses(times: np.ndarray) -> np.ndarray:
+            s = minimum_jerk(np.asarray(times, float) / duration)
+            out = np.empty((len(s), 7))
+            out[:, :3] = a.translation + s[:, None] * (b.translation - a.translation)
+            out[:, 3:] = slerp(qa, qb, s)
+            out[out[:, 6] < 0, 3:] *= -1.0
+            return out
+
+        return duration, poses
 
 
 class PathChecker:
@@ -245,13 +383,17 @@ class PathChecker:
     The humans' world only: no robot, no robot base box. Every obstacle shape is checked at every
     sample; `PathCheck.min_clearance` is the smallest distance seen."""
 
-    def __init__(self, task: Task, furniture: Sequence[FurniturePiece] | None = None):
+    def __init__(self, task: Task, furniture: Sequence[FurniturePiece] | None = None,
+                 tray_thickness: float = SynthParams.tray_thickness):
         self.task = task
         self.furniture = list(furniture) if furniture is not None else [
             make_furniture(f.type, f.id, f.pose, f.params) for f in task.furniture]
         self.object_types = {o.id: object_type(o.type) for o in task.objects}
-        self._fixed = [(f"{p.name}/{s.name}", coal_geometry(s), _transform(s.placement))
-                       for p in self.furniture for s in p.shapes]
+        surface = platform_surface(task)
+        if surface is not None:  # the tray is an obstacle like a resting object
+            self.object_types[PLATFORM_ID] = tray_object_type(surface, tray_thickness)
+        self.fixed = [(f"{p.name}/{s.name}", coal_geometry(s), _transform(s.placement))
+                      for p in self.furniture for s in p.shapes]
         self._geoms = {oid: [(s, coal_geometry(s)) for s in t.shapes] for oid, t in self.object_types.items()}
         self._request = coal.DistanceRequest()
         self._collide_request = coal.CollisionRequest()
@@ -260,7 +402,7 @@ class PathChecker:
               resting: Mapping[str, pin.SE3]) -> PathCheck:
         """Check `object_id` at each pose (SE3 list or (k, 7) x y z qx qy qz qw) against the
         furniture and the objects in `resting` (id -> world pose; the carried one is skipped)."""
-        obstacles = list(self._fixed)
+        obstacles = list(self.fixed)
         for oid, pose in resting.items():
             if oid == object_id:
                 continue
@@ -314,6 +456,52 @@ def check_demonstration(task: Task, demo: Demonstration, substeps: int = 10,
             resting = {o: _se3(demo.poses[j, first]) for j, o in enumerate(demo.object_ids) if j != i}
             out.append(checker.check(oid, np.concatenate(dense), resting))
     return out
+
+
+def check_platform_drives(task: Task, demo: Demonstration, substeps: int = 10,
+                          checker: PathChecker | None = None) -> list[PathCheck]:
+    """Collision check of the tray (`PLATFORM_ID` row) and of every object riding on it wherever the
+    tray moves in a (noise-free) demonstration: frames re-sampled with `substeps` poses per interval;
+    an object rides when its pose relative to the tray stays put over the run; the others rest where
+    they are at the run's first frame. Empty when the demonstration has no tray row."""
+    if PLATFORM_ID not in demo.object_ids:
+        return []
+    checker = checker or PathChecker(task)
+    j = demo.object_ids.index(PLATFORM_ID)
+    track = demo.poses[j]
+    moving = np.r_[False, np.any(np.abs(np.diff(track, axis=0)) > 1e-12, axis=1)]
+    out = []
+    for first, end in _runs_of(moving):
+        a, b = first - 1, end  # from the last frame at rest to the first at rest again (inclusive)
+        u = np.arange(substeps) / substeps
+        dense = [track[a:a + 1]]
+        for p0, p1 in zip(track[a:b], track[a + 1:b + 1]):
+            part = np.empty((substeps, 7))
+            part[:, :3] = p0[:3] + u[:, None] * (p1[:3] - p0[:3])
+            part[:, 3:] = slerp(p0[3:], p1[3:], u)
+            dense.append(part[1:])
+        dense.append(track[b:b + 1])
+        dense = np.concatenate(dense)
+        links = [_se3(v) for v in dense]
+        riding, others = {}, {}
+        for i, oid in enumerate(demo.object_ids):
+            if i == j:
+                continue
+            rel = [_se3(track[f]).inverse() * _se3(demo.poses[i, f]) for f in (a, b)]
+            if np.allclose(rel[0].homogeneous, rel[1].homogeneous, atol=1e-9):
+                riding[oid] = rel[0]
+            else:
+                others[oid] = _se3(demo.poses[i, a])
+        out.append(checker.check(PLATFORM_ID, dense, others))
+        for oid, rel in riding.items():
+            out.append(checker.check(oid, [link * rel for link in links], others))
+    return out
+
+
+def _runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, end) index pairs (end exclusive) of the True runs of a 1-D bool array."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
 
 
 # ------------------------------------------------------------------------------------ carry route
@@ -556,22 +744,34 @@ def synthesize(task: Task | str, seed: int, params: SynthParams = SynthParams()
 def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = SynthParams()) -> Synthesis:
     task = task if isinstance(task, Task) else load_task(task)
     rng = np.random.default_rng(seed)
-    checker = PathChecker(task)
+    checker = PathChecker(task, tray_thickness=params.tray_thickness)
     planner = _Planner(task, params, checker)
-    ids = task.object_ids
+    ids = list(task.object_ids)
     stages = task.stages()
-    current = {oid: _world_pose(stages[0][oid]) for oid in ids}
-    for oid in ids:
-        for pl in task.object(oid).placements:
-            _world_pose(pl)  # refuse unsupported placements before any work
+    robot = platform_robot(task)
+    tray = _Tray(task, robot, params, checker) if robot is not None else None
+    rows = ids + ([PLATFORM_ID] if tray is not None else [])
+    # Where the tray rests during each pick (None: the pick does not involve it, the tray stays).
+    tray_at = _tray_schedule(task, stages, tray, rng, params) if tray is not None else [None] * len(task.sequence)
+    tray_pose = next((t for t in tray_at if t is not None), tray.start if tray is not None else None)
+    placed: dict[str, Placement] = dict(stages[0])
+
+    def world(oid: str) -> pin.SE3:
+        pl = placed[oid]
+        return tray_pose * pl.pose if pl.on_robot else pl.pose
 
     frames: list[np.ndarray] = []   # (n, 7) per frame
     flags: list[np.ndarray] = []
     carries: list[CarryReport] = []
+    drives: list[DriveReport] = []
+
+    def row_now() -> np.ndarray:
+        return np.array([xyzquat_from_se3(world(o)) for o in ids]
+                        + ([xyzquat_from_se3(tray_pose)] if tray is not None else []))
 
     def still(count: int, held: int | None = None) -> None:
-        row = np.array([xyzquat_from_se3(current[o]) for o in ids])
-        g = np.zeros(len(ids), dtype=bool)
+        row = row_now()
+        g = np.zeros(len(rows), dtype=bool)
         if held is not None:
             g[held] = True
         for _ in range(count):
@@ -581,25 +781,60 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
     def rest_frames() -> int:
         return int(round(rng.uniform(*params.rest_time) * params.rate))
 
+    def drive_to(target: pin.SE3) -> None:
+        nonlocal tray_pose
+        duration, law = tray.drive(tray_pose, target, float(rng.uniform(*params.duration_jitter)))
+        riding = [o for o in ids if placed[o].on_robot]
+        others = {o: world(o) for o in ids if not placed[o].on_robot}
+        dense = law(np.linspace(0.0, duration, int(np.ceil(duration * params.rate * params.check_oversample)) + 1))
+        checks = [checker.check(PLATFORM_ID, dense, others)]
+        for o in riding:
+            checks.append(checker.check(o, [_se3(v) * placed[o].pose for v in dense], others))
+        bad = [c for c in checks if not c.ok]
+        if bad:
+            raise SynthesisError(
+                f"the robot platform's drive from {np.round(tray_pose.translation, 3).tolist()} to "
+                f"{np.round(target.translation, 3).tolist()} collides: "
+                + "; ".join(f"{c.object_id} hits {', '.join(sorted({n for _, n in c.collisions}))}" for c in bad))
+        first = len(frames)
+        index = {o: ids.index(o) for o in riding}
+        for v in law(np.minimum(np.arange(1, int(np.ceil(duration * params.rate)) + 1) / params.rate, duration)):
+            row = row_now()
+            row[-1] = v
+            link = _se3(v)
+            for o, i in index.items():
+                row[i] = xyzquat_from_se3(link * placed[o].pose)
+            frames.append(row)
+            flags.append(np.zeros(len(rows), dtype=bool))
+        drives.append(DriveReport(first, len(frames) - 1, tray_pose, target, riding, checks))
+        tray_pose = target
+
     still(rest_frames())
     for k, oid in enumerate(task.sequence):
         i = ids.index(oid)
-        goal = _world_pose(stages[k + 1][oid])
-        resting = {o: current[o] for o in ids if o != oid}
+        if tray_at[k] is not None and not tray_at[k].isApprox(tray_pose, 1e-12):
+            drive_to(tray_at[k])                               # the waiter walks the tray over
+        start = world(oid)
+        resting = {o: world(o) for o in ids if o != oid}
+        if tray is not None:
+            resting[PLATFORM_ID] = tray_pose
+        placed[oid] = stages[k + 1][oid]
+        goal = world(oid)
+        placed[oid] = stages[k][oid]
         still(rest_frames())                                   # the hand reaches
         first = len(frames)
         still(int(rng.integers(params.hold_frames[0], params.hold_frames[1] + 1)), i)
-        carry, check, attempts, z_t = planner.carry(oid, current[oid], goal, resting, rng)
+        carry, check, attempts, z_t = planner.carry(oid, start, goal, resting, rng)
         count = int(np.ceil(carry.duration * params.rate))
         poses = carry.evaluate(np.minimum(np.arange(1, count + 1) / params.rate, carry.duration))
         for pose in poses:
-            row = np.array([xyzquat_from_se3(current[o]) for o in ids])
+            row = row_now()
             row[i] = pose
             frames.append(row)
-            g = np.zeros(len(ids), dtype=bool)
+            g = np.zeros(len(rows), dtype=bool)
             g[i] = True
             flags.append(g)
-        current[oid] = goal
+        placed[oid] = stages[k + 1][oid]
         still(int(rng.integers(params.hold_frames[0], params.hold_frames[1] + 1)), i)
         carries.append(CarryReport(oid, first, len(frames) - 1, carry.points, z_t, attempts, check))
         still(rest_frames())                                   # released, the hand withdraws
@@ -611,11 +846,47 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
     meta = {"task": task.name, "source": "synthesized", "seed": str(seed),
             "generator": "demo_planner_ros.demonstration.synthesis",
             "synth_params": json.dumps(asdict(params)),
-            "path_check_samples": str(sum(c.check.samples for c in carries))}
-    truth = Demonstration(list(ids), times, poses, grasped, np.ones(grasped.shape), {**meta, "ground_truth": "true"})
-    noisy = add_noise(truth, carries, rng, params) if params.noise else _copy(truth)
+            "path_check_samples": str(sum(c.check.samples for c in carries)
+                                      + sum(c.samples for d in drives for c in d.checks))}
+    if tray is not None:
+        meta["moving_supports"] = PLATFORM_ID
+        meta["platform_robot"] = robot
+    truth = Demonstration(list(rows), times, poses, grasped, np.ones(grasped.shape), {**meta, "ground_truth": "true"})
+    pivots = {PLATFORM_ID: tray.centre} if tray is not None else None
+    noisy = add_noise(truth, carries, rng, params, pivots) if params.noise else _copy(truth)
     noisy.metadata = {**meta, "ground_truth": "false"}
-    return Synthesis(noisy, truth, carries)
+    return Synthesis(noisy, truth, carries, drives)
+
+
+def _tray_schedule(task: Task, stages: list[dict[str, Placement]], tray: _Tray, rng: np.random.Generator,
+                   params: SynthParams) -> list[pin.SE3 | None]:
+    """Tray rest pose during each pick of `task.sequence` (None for picks that do not involve it).
+
+    Consecutive platform picks whose other end is on the same furniture support form a run (loading
+    from the table, unloading onto the shelf); picks off the platform in between do not break it.
+    Each run has one rest pose next to its furniture-side placements (`_Tray.rest_pose`)."""
+    runs: list[tuple[str | None, list[int], list[np.ndarray]]] = []
+    for k, oid in enumerate(task.sequence):
+        a, b = stages[k][oid], stages[k + 1][oid]
+        if not (a.on_robot or b.on_robot):
+            continue
+        fixed = None if (a.on_robot and b.on_robot) else (b if a.on_robot else a)
+        key = None if fixed is None else fixed.support
+        if runs and (key is None or runs[-1][0] in (key, None)):
+            runs[-1][1].append(k)
+            if fixed is not None:
+                runs[-1] = (key, runs[-1][1], runs[-1][2] + [fixed.pose.translation])
+        else:
+            runs.append((key, [k], [] if fixed is None else [fixed.pose.translation]))
+    out: list[pin.SE3 | None] = [None] * len(task.sequence)
+    previous = tray.start
+    for _, picks, targets in runs:
+        yaw = float(rng.uniform(-params.platform_yaw_jitter, params.platform_yaw_jitter))
+        pose = tray.rest_pose(np.array(targets), yaw) if targets else previous
+        for k in picks:
+            out[k] = pose
+        previous = pose
+    return out
 
 
 def _copy(demo: Demonstration) -> Demonstration:
@@ -624,10 +895,22 @@ def _copy(demo: Demonstration) -> Demonstration:
 
 
 # ------------------------------------------------------------------------------------ noise
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate (..., 3) vectors by (..., 4) unit quaternions x y z w."""
+    u, w = q[..., :3], q[..., 3:]
+    c = np.cross(u, v)
+    return v + 2.0 * (w * c + np.cross(u, c))
+
+
 def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.random.Generator,
-              params: SynthParams) -> Demonstration:
-    """Estimator-like copy of `truth` (see SynthParams for each effect); `truth` is not modified."""
+              params: SynthParams, pivots: Mapping[str, np.ndarray] | None = None) -> Demonstration:
+    """Estimator-like copy of `truth` (see SynthParams for each effect); `truth` is not modified.
+
+    pivots: object id -> point (its own frame) the rotation noise turns about, where the estimator
+    actually sees the object (the tray's surface centre; default the origin). Rows of `pivots` are
+    never flagged as grasped (no contact flicker)."""
     n, t = truth.num_objects, truth.num_frames
+    pivots = dict(pivots or {})
     poses = truth.poses.copy()
     grasped = truth.grasped.copy()
     # Gaussian jitter: t += N(0, s_t^2 I), R = R exp(N(0, s_r^2 I)) (geometry.perturb_pose, vectorized).
@@ -643,6 +926,10 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     poses[outlier, 3:] = quat_mul(poses[outlier, 3:], quat_from_rotvec(axis * rng.uniform(*params.outlier_rotation, (k, 1))))
     poses[..., 3:] /= np.linalg.norm(poses[..., 3:], axis=-1, keepdims=True)
+    for oid, pivot in pivots.items():  # turned about the pivot: p' = p + (R - R') c
+        i = truth.object_ids.index(oid)
+        c = np.broadcast_to(np.asarray(pivot, float), (t, 3))
+        poses[i, :, :3] += quat_rotate(truth.poses[i, :, 3:], c) - quat_rotate(poses[i, :, 3:], c)
     confidence = None
     if params.confidence:
         confidence = np.clip(rng.normal(0.9, 0.03, (n, t)), 0.0, 1.0)
@@ -666,8 +953,9 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
         if b - a > 2 * 8 + length:
             f = int(rng.integers(a + 8, b - 8 - length + 1))
             grasped[i, f:f + length] = False
+    graspable = [i for i, oid in enumerate(truth.object_ids) if oid not in pivots]
     for _ in range(params.false_grasps):
-        i = int(rng.integers(n))
+        i = graspable[int(rng.integers(len(graspable)))]
         length = int(rng.integers(params.flicker_frames[0], params.flicker_frames[1] + 1))
         own = [(a, b) for j, a, b in spans if j == i]
         free = np.ones(t, dtype=bool)

@@ -58,30 +58,42 @@ def build_problem(scene: Scene, demonstration: Demonstration | None,
     if demonstration is None:
         picks = list(scene.task.sequence)
         return DemonstrationProblem(scene, None, [np.zeros((0, 7)) for _ in picks], picks)
-    unknown = [oid for oid in demonstration.object_ids if oid not in scene.object_types]
+    # The robot platform row (a tray standing for the moving platform) is a moving support, not an object.
+    moving = {}
+    if ROBOT_PLATFORM in demonstration.object_ids and ROBOT_PLATFORM not in scene.object_types:
+        if scene.robot.spec.platform_surface is None:
+            raise TaskError(f"the demonstration carries objects on the robot platform ('{ROBOT_PLATFORM}' row), "
+                            f"but robot {scene.robot.spec.name} has no platform")
+        moving = {ROBOT_PLATFORM: scene.robot.spec.platform_surface}
+    unknown = [oid for oid in demonstration.object_ids if oid not in scene.object_types and oid not in moving]
     if unknown:
         raise TaskError(f"demonstration names objects not in task {scene.task.name}: {', '.join(unknown)} "
                         f"(task objects: {', '.join(scene.object_ids)})")
     missing = [oid for oid in scene.object_ids if oid not in demonstration.object_ids]
     if missing:
         raise TaskError(f"demonstration of task {scene.task.name} never shows objects {', '.join(missing)}")
+    supports = support_surfaces_for_segmentation(scene)
+    if moving:  # the platform's pose comes from its row, not from the start configuration
+        supports = [s for s in supports if not s.name.startswith(f"{ROBOT_PLATFORM}/")]
     if scene.task.key_poses == "task":
         # Placements are the task's; the demonstration gives the pick order and the in-hand motion.
-        segmentation = segment(demonstration, scene.object_types, support_surfaces_for_segmentation(scene),
-                               params or SegmentationParams(), snap=lambda oid, pose: (pose, "task"))
+        segmentation = segment(demonstration, scene.object_types, supports, params or SegmentationParams(),
+                               snap=lambda oid, pose: (pose, "task"), moving_supports=moving)
         picks = [g.object_id for g in segmentation.grasps]
         if picks != list(scene.task.sequence):
             raise TaskError(f"demonstration picks {picks} but task {scene.task.name} expects {scene.task.sequence}")
         return DemonstrationProblem(scene, segmentation, [g.in_hand_poses for g in segmentation.grasps], picks,
                                     list(segmentation.warnings))
-    segmentation = segment(demonstration, scene.object_types, support_surfaces_for_segmentation(scene),
-                           params or SegmentationParams())
+    segmentation = segment(demonstration, scene.object_types, supports, params or SegmentationParams(),
+                           moving_supports=moving)
     stages = []
     for k, stage in enumerate(segmentation.placements):
         placements = {}
         for oid, pose in stage.poses.items():
             support = stage.supports[oid].split("/", 1)[0]
-            if support == ROBOT_PLATFORM:
+            if support == ROBOT_PLATFORM and stage.relative_to.get(oid) != ROBOT_PLATFORM:
+                # No platform row: the platform stood still at the start configuration, its world
+                # surface was snapped onto. (With the row the pose is in the platform frame already.)
                 pose = scene.platform_pose(scene.start_configuration()).inverse() * pose
             placements[oid] = Placement(support, pose)
         stages.append(placements)

@@ -424,3 +424,144 @@ def test_snap_refuses_far_or_overhanging():
     assert snap_to_support(BOX, edge, SUPPORTS) is None
     inside = upright(1.35 - HALF[0], 0.0, 0.0)  # face edge on the table edge: closed test
     assert snap_to_support(BOX, inside, SUPPORTS)[1] == "table_surface"
+
+
+# ---- moving supports (a tray carried around, the robot platform) -------------------------------------
+
+TRAY = ContactSurface("tray_surface", (rect(-0.3, 0.3, -0.2, 0.2, 0.0),))  # in the tray frame
+TRAY_START = pin.SE3(pin.rpy.rpyToMatrix(0, 0, 0.2), np.array([1.9, 0.0, 0.6]))
+TRAY_END = pin.SE3(pin.rpy.rpyToMatrix(0, 0, 0.9), np.array([2.3, 1.4, 0.6]))
+ON_TRAY = upright(0.1, -0.05, 0.4, 0.0)  # tray frame
+
+
+def tray_demo(slide: float = 0.0, end: pin.SE3 = TRAY_END, rate: float = 30.0
+              ) -> tuple[Demonstration, pin.SE3, pin.SE3]:
+    """'a' from the table onto the tray, the tray drives (turning 0.7 rad) with 'a' on it, 'a' from the
+    tray onto the shelf; 'b' stays on the table. `slide` (m): 'a' slides that far on the tray (its
+    x axis) during the drive. Returns (demo, a's table pose, a's shelf pose)."""
+    ids = ["a", "b", "tray"]
+    a_table, a_shelf, b = upright(0.3, -0.3, 0.3), upright(1.1, 0.2, -0.5, SHELF_Z), on_side(0.5, 0.2, 1.0)
+    rows: list[list[np.ndarray]] = []
+    held: list[bool] = []
+
+    def emit(a: pin.SE3, tray: pin.SE3, hold: bool, n: int = 1) -> None:
+        for _ in range(n):
+            rows.append([xyzquat_from_se3(a), xyzquat_from_se3(b), xyzquat_from_se3(tray)])
+            held.append(hold)
+
+    def carry(src: pin.SE3, dst: pin.SE3, tray: pin.SE3) -> None:
+        emit(src, tray, True, 6)
+        turn = pin.log3(src.rotation.T @ dst.rotation)
+        for s in np.linspace(0, 1, 30):
+            lift = 0.15 * np.sin(np.pi * s)
+            emit(pin.SE3(src.rotation @ pin.exp3(s * turn),
+                         (1 - s) * src.translation + s * dst.translation + [0, 0, lift]), tray, True)
+        emit(dst, tray, True, 6)
+
+    emit(a_table, TRAY_START, False, 30)
+    carry(a_table, TRAY_START * ON_TRAY, TRAY_START)
+    emit(TRAY_START * ON_TRAY, TRAY_START, False, 20)
+    log = pin.log6(TRAY_START.inverse() * end)
+    for s in np.linspace(0, 1, 80):
+        u = s * s * (3 - 2 * s)
+        tray = TRAY_START * pin.exp6(u * log)
+        emit(tray * pin.SE3(np.eye(3), np.array([slide * u, 0.0, 0.0])) * ON_TRAY, tray, False)
+    moved = end * pin.SE3(np.eye(3), np.array([slide, 0.0, 0.0])) * ON_TRAY
+    emit(moved, end, False, 20)
+    carry(moved, a_shelf, end)
+    emit(a_shelf, end, False, 25)
+    poses = np.array(rows).transpose(1, 0, 2)
+    grasped = np.array([held, [False] * len(held), [False] * len(held)])
+    return Demonstration(ids, np.arange(len(held)) / rate, poses, grasped), a_table, a_shelf
+
+
+def test_object_on_a_moving_tray_is_placed_in_the_tray_frame():
+    demo, a_table, a_shelf = tray_demo()
+    seg = segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+    assert seg.object_ids == ["a", "b"] and [g.object_id for g in seg.grasps] == ["a", "a"]
+    assert [s.supports["a"] for s in seg.placements] == ["table_surface", "tray/tray_surface", "shelf_board"]
+    assert [s.relative_to for s in seg.placements] == [{}, {"a": "tray"}, {}]
+    assert all(s.supports["b"] == "table_surface" for s in seg.placements)
+    for stage, expected in zip(seg.placements, (a_table, ON_TRAY, a_shelf)):
+        assert pose_distance(stage.poses["a"], expected) == pytest.approx((0.0, 0.0), abs=1e-9)
+    np.testing.assert_allclose(seg.support_tracks["tray"], demo.poses[2])
+    assert seg.warnings == []
+
+
+def test_object_on_a_parked_tray_is_placed_in_the_tray_frame_too():
+    demo, _, _ = tray_demo(end=TRAY_START)  # the tray never moves: constant in both frames
+    seg = segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+    assert seg.placements[1].relative_to == {"a": "tray"}
+    assert pose_distance(seg.placements[1].poses["a"], ON_TRAY) == pytest.approx((0.0, 0.0), abs=1e-9)
+
+
+def test_object_on_a_moving_tray_with_estimator_noise():
+    rng = np.random.default_rng(5)
+    demo, _, _ = tray_demo()
+    n, t = demo.grasped.shape
+    for i in range(n):  # 5 mm and 2 degrees per axis per frame, the tray included; 3 % outliers
+        for f in range(t):
+            r = quat_xyzw_to_matrix(demo.poses[i, f, 3:]) @ pin.exp3(rng.normal(0, np.radians(2), 3))
+            demo.poses[i, f, 3:] = pin.Quaternion(r).coeffs()
+            demo.poses[i, f, :3] += rng.normal(0, 0.005, 3) + (0.15 if rng.random() < 0.03 else 0.0)
+    seg = segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+    assert seg.placements[1].relative_to == {"a": "tray"}
+    dt, dr = pose_distance(seg.placements[1].poses["a"], ON_TRAY)
+    assert dt < 0.005 and dr < np.radians(2), (dt, np.degrees(dr))
+
+
+def test_object_sliding_on_a_moving_tray_is_refused():
+    demo, _, _ = tray_demo(slide=0.05)
+    with pytest.raises(DemonstrationError,
+                       match=r"'a' moves 5\.0 cm relative to its moving support 'tray' between frame \d+ .*"
+                             r"no grasp of it"):
+        segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+    # 1 cm is within the rest tolerance: averaged, still on the tray.
+    demo, _, _ = tray_demo(slide=0.01)
+    seg = segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+    assert seg.placements[1].supports["a"] == "tray/tray_surface"
+
+
+def test_moving_support_rules():
+    demo, _, _ = tray_demo()
+    with pytest.raises(DemonstrationError, match=r"'tray' .*no object type"):  # not declared moving
+        segment(demo, {"a": BOX, "b": BOX}, SUPPORTS)
+    demo.grasped[2, 100:120] = True
+    with pytest.raises(DemonstrationError, match=r"'tray' is a moving support .* held in frames 100-119"):
+        segment(demo, {"a": BOX, "b": BOX}, SUPPORTS, moving_supports={"tray": TRAY})
+
+
+def test_waiter_bag_rests_on_the_robot_platform_in_its_frame():
+    """The bundled waiter bag: the `robot_platform` row is recognised by default (KMR platform
+    surface), the on-tray stages are platform-frame poses, and the planner takes them as they are."""
+    from pathlib import Path
+
+    from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+    from demo_planner_ros.planning.problem import build_problem, support_surfaces_for_segmentation
+    from demo_planner_ros.scene.scene import Scene
+    from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task
+
+    task = load_task("waiter")
+    demo = read_demonstration_bag(Path(__file__).resolve().parents[2] / "bags" / "waiter.mcap").demonstration
+    scene = Scene(task)
+    fixed = [s for s in support_surfaces_for_segmentation(scene) if not s.name.startswith(ROBOT_PLATFORM)]
+    seg = segment(demo, scene.object_types, fixed)
+    assert [g.object_id for g in seg.grasps] == task.sequence and len(seg.grasps) == 6
+    stages = task.stages()
+    on_tray = 0
+    for k, stage in enumerate(seg.placements):
+        for oid, pose in stage.poses.items():
+            expected = stages[k][oid]
+            assert (stage.relative_to.get(oid) == ROBOT_PLATFORM) == expected.on_robot
+            if expected.on_robot:
+                on_tray += 1
+                assert stage.supports[oid] == "robot_platform/kmr_surface"
+            dt, dr = pose_distance(pose, expected.pose)
+            assert dt < 0.005 and dr < np.radians(2), (k, oid, dt, np.degrees(dr))
+    assert on_tray == 9
+    problem = build_problem(Scene(task, robot_pose_id=3), demo)  # another base pose: same platform-frame poses
+    for k, stage in enumerate(problem.scene.stages):
+        for oid, placement in stage.items():
+            assert placement.support == stages[k][oid].support
+            if placement.on_robot:
+                assert placement.pose.isApprox(seg.placements[k].poses[oid], 1e-12)

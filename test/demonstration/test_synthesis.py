@@ -11,18 +11,18 @@ import pytest
 
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
-from demo_planner_ros.demonstration.segmentation import segment
 from demo_planner_ros.demonstration.synthesis import (
-    PathChecker, SynthesisError, SynthParams, check_demonstration, quat_angle, synthesize, synthesize_with_report)
-from demo_planner_ros.geometry import pose_distance
-from demo_planner_ros.planning.problem import support_surfaces_for_segmentation
+    PLATFORM_ID, PathChecker, SynthesisError, SynthParams, check_demonstration, check_platform_drives, quat_angle,
+    synthesize, synthesize_with_report)
+from demo_planner_ros.geometry import pose_distance, se3_from_xyzquat
+from demo_planner_ros.planning.problem import build_problem
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Task, load_task, task_from_dict
 
 REPO = Path(__file__).resolve().parents[2]
-BUNDLED = ["shelf_1", "shelf_2", "shelf_3", "tunnel"]
+BUNDLED = ["shelf_1", "shelf_2", "shelf_3", "tunnel", "waiter"]
 
 
 def _bag(name: str):
@@ -33,18 +33,20 @@ def _bag(name: str):
 
 
 def _assert_segments_to_task(task: Task, demo) -> tuple[float, float]:
-    scene = Scene(task)
-    seg = segment(demo, scene.object_types, support_surfaces_for_segmentation(scene))
-    assert [g.object_id for g in seg.grasps] == task.sequence
+    """The planner's problem built from `demo` has the task's placements (robot platform ones in the
+    platform frame) within 5 mm / 2 degrees, and its pick order."""
+    problem = build_problem(Scene(task), demo)
+    assert [g.object_id for g in problem.segmentation.grasps] == task.sequence == problem.picks
     stages = task.stages()
-    assert len(seg.placements) == len(stages)
+    assert len(problem.scene.stages) == len(stages)
     worst_t = worst_r = 0.0
-    for k, stage in enumerate(seg.placements):
-        for oid, pose in stage.poses.items():
+    for k, stage in enumerate(problem.scene.stages):
+        assert set(stage) == set(task.object_ids)
+        for oid, placement in stage.items():
             expected = stages[k][oid]
-            dt, dr = pose_distance(pose, expected.pose)
+            assert placement.support == expected.support, (k, oid, placement.support)
+            dt, dr = pose_distance(placement.pose, expected.pose)
             worst_t, worst_r = max(worst_t, dt), max(worst_r, dr)
-            assert stage.supports[oid].split("/", 1)[0] == expected.support, (k, oid, stage.supports[oid])
     assert worst_t <= 0.005 and worst_r <= np.radians(2.0), (task.name, worst_t, np.degrees(worst_r))
     return worst_t, worst_r
 
@@ -77,6 +79,9 @@ def test_bundled_truth_is_collision_free_and_rests_on_the_placements(name):
     # Resting frames are the task placements exactly; the flags only mark the carries.
     stages = task.stages()
     for i, oid in enumerate(truth.object_ids):
+        if oid == PLATFORM_ID:
+            assert not truth.grasped[i].any() and not contents.demonstration.grasped[i].any()
+            continue
         assert not truth.grasped[i, 0] and not truth.grasped[i, -1]
         k0 = [k for k, s in enumerate(task.sequence) if s == oid]
         np.testing.assert_allclose(truth.poses[i, 0, :3], stages[0][oid].pose.translation, atol=1e-12)
@@ -200,12 +205,75 @@ def test_blocked_route_is_replanned_over_the_obstacle():
     _assert_segments_to_task(task, result.noisy)
 
 
-def test_robot_platform_placements_are_refused_for_now():
+def test_robot_platform_placements_need_a_robot_with_a_platform():
     d = load_task("shelf_1").to_dict()
     d["objects"][0]["placements"][1] = {"support": "robot_platform",
                                         "pose": {"xyz": [0.0, 0.0, 0.81], "quat_xyzw": [0, 0, 0, 1]}}
-    with pytest.raises(SynthesisError, match="robot platform"):
+    with pytest.raises(SynthesisError, match="robot platform, but none of its robots"):
         synthesize(task_from_dict(d), 1)
+
+
+def _tray_frames(truth, task):
+    """Per pick k, the frames before it during which stage k holds (truth flags of the carries)."""
+    flags = truth.grasped[[truth.object_ids.index(o) for o in task.object_ids]].any(axis=0)
+    edges = np.flatnonzero(np.diff(np.r_[0, flags.astype(np.int8), 0]))
+    bounds = [0] + [x for a, b in zip(edges[::2], edges[1::2]) for x in (a, b)] + [truth.num_frames]
+    return [np.arange(a, b) for a, b in zip(bounds[0::2], bounds[1::2])]
+
+
+def test_waiter_objects_ride_rigidly_on_the_tray_which_drives_clear_of_the_furniture():
+    task = load_task("waiter")
+    contents = _bag("waiter")
+    truth = contents.ground_truth
+    assert truth.object_ids == task.object_ids + [PLATFORM_ID]
+    j = truth.object_ids.index(PLATFORM_ID)
+    assert not truth.grasped[j].any() and not contents.demonstration.grasped[j].any()
+    # Every stage: objects on the platform sit at their placement in the tray frame, exactly.
+    stages, spans = task.stages(), _tray_frames(truth, task)
+    assert len(spans) == len(stages) == 7
+    on_tray = 0
+    for stage, frames in zip(stages, spans):
+        for oid, placement in stage.items():
+            i = truth.object_ids.index(oid)
+            for f in frames[::7]:
+                pose = se3_from_xyzquat(truth.poses[i, f])
+                if placement.on_robot:
+                    pose = se3_from_xyzquat(truth.poses[j, f]).inverse() * pose
+                    on_tray += 1
+                dt, dr = pose_distance(pose, placement.pose)
+                assert dt < 1e-9 and dr < 1e-9, (oid, f, dt, dr)
+    assert on_tray > 50
+    # One drive, table side -> shelf side, while all three ride on the tray.
+    moving = np.flatnonzero(np.linalg.norm(np.diff(truth.poses[j, :, :3], axis=0), axis=1) > 1e-9)
+    assert moving.size > 60 and np.all(np.diff(moving) == 1)
+    assert spans[3][0] < moving[0] and moving[-1] < spans[3][-1]
+    start, end = truth.poses[j, 0, :3], truth.poses[j, -1, :3]
+    assert start[1] < 1.3 and end[1] > 2.0 and np.linalg.norm(end - start) > 1.0
+    checks = check_platform_drives(task, truth, substeps=4)
+    assert [c.object_id for c in checks] == [PLATFORM_ID] + task.object_ids
+    for c in checks:
+        assert c.ok and c.min_clearance > 0.05, (c.object_id, c.min_clearance, c.closest)
+    # The tray is also an obstacle of the carries: setting down on it comes within 1 mm or so.
+    carries = check_demonstration(task, truth, substeps=4)
+    assert all(c.ok for c in carries)
+    assert min(c.min_clearance for c in carries if c.closest == PLATFORM_ID) < 0.004
+
+
+def test_tray_noise_turns_about_its_surface_centre():
+    task = load_task("waiter")
+    params = SynthParams(outlier_rate=0.0)
+    noisy, truth = synthesize(task, 4, params)
+    j = truth.object_ids.index(PLATFORM_ID)
+    cols = np.searchsorted(truth.times, noisy.times)
+    centre = np.array([-0.16, 0.0, 0.7])  # kmr_surface rectangle centre, platform link frame
+    err_centre, err_origin = [], []
+    for f, g in enumerate(cols):
+        a, b = se3_from_xyzquat(truth.poses[j, g]), se3_from_xyzquat(noisy.poses[j, f])
+        err_centre.append(np.linalg.norm(a.act(centre) - b.act(centre)))
+        err_origin.append(np.linalg.norm(a.translation - b.translation))
+    # 5 mm per axis at the centre (rms of the norm ~8.7 mm); the link origin 0.72 m below moves more.
+    assert 0.007 < np.sqrt(np.mean(np.square(err_centre))) < 0.0105
+    assert np.sqrt(np.mean(np.square(err_origin))) > 0.02
 
 
 def test_cli_synth_and_show_demo(tmp_path, capsys):
