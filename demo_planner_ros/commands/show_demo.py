@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
     from demo_planner_ros.demonstration.plot import plot_demonstration
-    from demo_planner_ros.scene.task import TaskError, load_task
+    from demo_planner_ros.scene.task import ROBOT_PLATFORM, TaskError, load_task
 
     contents = read_demonstration_bag(args.bag)
     for w in contents.warnings:
@@ -26,7 +26,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         print("warning: no task given and none in the bag's metadata; drawing without furniture")
     if task is not None:
-        unknown = [o for o in contents.demonstration.object_ids if o not in task.object_ids]
+        # The moving tray (robot platform) is a pseudo-object of waiter demonstrations.
+        unknown = [o for o in contents.demonstration.object_ids
+                   if o not in task.object_ids and o != ROBOT_PLATFORM]
         if unknown:
             raise TaskError(f"bag objects {', '.join(unknown)} are not in task {task.name}")
     out = plot_demonstration(contents.demonstration, args.out, task, contents.ground_truth)

@@ -136,7 +136,9 @@ def validate_path(path: ManipulationPath, params: ValidationParams | None = None
                 placements[oid] = Placement(ROBOT_PLATFORM, scene.platform_pose(q[k]).inverse() * a)
             else:
                 placements[oid] = Placement("", a)
-        key = (w0["state"], tuple(np.round(np.concatenate(objects[k]), 6)))
+        # Same state and poses, but objects riding on a moving base need another model than parked ones.
+        key = (w0["state"], tuple(np.round(np.concatenate(objects[k]), 6)),
+               tuple(pl.support for pl in placements.values()))
         checker = checkers.get(key)
         if checker is None:
             checker = scene.checker_for(placements, grasp, exempt_supports=False)

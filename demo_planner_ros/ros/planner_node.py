@@ -57,7 +57,7 @@ from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
-from demo_planner_ros.scene.task import Task, load_task
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
 
 NODE_NAME = "planner_node"
 FRAME_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
@@ -161,6 +161,9 @@ class PlannerNode(Node):
             raise StartupError(f"cannot load task {cfg.task!r}: {exc}") from None
         self.robot_name = self.scene.robot.spec.name
         self._known_ids = set(self.task.object_ids)
+        if any(p.on_robot for o in self.task.objects for p in o.placements):
+            # Demonstrations of tasks with a tray carry its pose as the pseudo-object robot_platform.
+            self._known_ids.add(ROBOT_PLATFORM)
         # Scenes for path markers, by (task source, robot, pose); the worker is their only user.
         self._scenes: dict[tuple, Scene] = {(str(self.task.source), self.robot_name, cfg.robot_pose_id): self.scene}
 

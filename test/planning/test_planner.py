@@ -187,3 +187,17 @@ def test_plan_cli_json_and_save_path(tmp_path, capsys):
                           "waypoints", "steps"}
     assert set(saved["waypoints"][0]) == {"q", "objects", "state", "held"}
     assert cli_main(["plan", "--task", "shelf_1", "--planner", "nope"]) == 2
+
+
+def test_waiter_path_with_objects_riding_on_the_moving_base_validates():
+    outcome = plan("waiter", "kmr_iiwa", 0, planner="keypoint", seed=1, max_planning_time=90)
+    assert outcome.success, outcome.message
+    assert outcome.num_grasps >= 6
+    report = validate_path(outcome.path)
+    assert report.valid, report.problems
+    # Somewhere the base drives with objects on its platform: they move in the world with it.
+    q = outcome.path.configurations()
+    moving = np.flatnonzero(np.abs(np.diff(q[:, :2], axis=0)).max(axis=1) > 1e-6)
+    riding = [k for k in moving if outcome.path.waypoints[k]["state"] == outcome.path.waypoints[k + 1]["state"]
+              and not np.allclose(outcome.path.waypoints[k]["objects"], outcome.path.waypoints[k + 1]["objects"])]
+    assert riding
