@@ -128,3 +128,57 @@ def perturb_pose(pose: pin.SE3, rng: np.random.Generator, translation_sigma: flo
 def yaw_of(rotation: np.ndarray) -> float:
     """Yaw (rotation about world z) of a rotation matrix."""
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+
+
+# ------------------------------------------------------------------ planar polygons (contact surfaces)
+def polygon_normal(polygon: np.ndarray) -> np.ndarray:
+    """Unit normal of a planar polygon by Newell's method (right-hand rule over the vertex order)."""
+    p = np.asarray(polygon, dtype=float)
+    c = p.mean(axis=0)
+    n = np.cross(p - c, np.roll(p, -1, axis=0) - c).sum(axis=0)
+    norm = np.linalg.norm(n)
+    if norm < 1e-12:
+        raise ValueError("degenerate polygon: no normal (collinear or self-cancelling vertices)")
+    return n / norm
+
+
+def plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) with u x v = normal."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, normal)
+    u /= np.linalg.norm(u)
+    return u, np.cross(normal, u)
+
+
+def points_in_polygon_2d(points: np.ndarray, polygon: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    """Closed point-in-polygon test (boundary within eps counts as inside) of (m, 2) points in a
+    (k, 2) polygon, by the crossing number of a ray towards +x."""
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    a = np.asarray(polygon, dtype=float)
+    b = np.roll(a, -1, axis=0)
+    ab = b - a
+    ap = pts[:, None, :] - a[None, :, :]
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
+    on_edge = (np.linalg.norm(ap - t[..., None] * ab, axis=-1) <= eps).any(axis=1)
+    py = pts[:, 1:2]
+    straddles = (a[None, :, 1] > py) != (b[None, :, 1] > py)
+    dy = np.where(ab[:, 1] == 0.0, 1.0, ab[:, 1])
+    x_cross = a[None, :, 0] + (py - a[None, :, 1]) * ab[None, :, 0] / dy[None, :]
+    crossings = (straddles & (pts[:, 0:1] < x_cross)).sum(axis=1)
+    return (crossings % 2 == 1) | on_edge
+
+
+def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback_axis: np.ndarray | None = None) -> np.ndarray:
+    """Smallest rotation taking unit vector a onto unit vector b (a half turn about an axis
+    orthogonal to a, preferring `fallback_axis`, when they are opposite)."""
+    axis = np.cross(a, b)
+    s, c = float(np.linalg.norm(axis)), float(np.clip(np.dot(a, b), -1.0, 1.0))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        fallback = np.array([1.0, 0.0, 0.0]) if fallback_axis is None else np.asarray(fallback_axis, dtype=float)
+        axis = fallback - np.dot(fallback, a) * a
+        if np.linalg.norm(axis) < 1e-6:
+            axis = plane_basis(a)[0]
+        return pin.exp3(np.pi * axis / np.linalg.norm(axis))
+    return pin.exp3(axis / s * np.arctan2(s, c))

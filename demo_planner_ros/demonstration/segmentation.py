@@ -25,14 +25,14 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
+from demo_planner_ros.geometry import (QUAT_NORM_TOLERANCE, minimal_rotation, points_in_polygon_2d,
+                                       polygon_normal)
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 # A snapper maps (object id, rough world pose) to (snapped pose, support surface name), or None.
 Snapper = Callable[[str, pin.SE3], "tuple[pin.SE3, str] | None"]
 
 _MAD_TO_SIGMA = 1.4826  # MAD of a normal distribution times this is its standard deviation
-_INSIDE_TOLERANCE = 1e-9  # closed point-in-polygon test
 
 
 class DemonstrationError(ValueError):
@@ -156,50 +156,6 @@ def robust_pose(translations: np.ndarray, rotations: np.ndarray, k: float = 3.0
     return translations[inliers].mean(axis=0), project_to_so3(rotations[inliers].sum(axis=0)), inliers
 
 
-def _polygon_normal(polygon: np.ndarray) -> np.ndarray:
-    """Unit normal of a planar polygon by Newell's method (CCW seen from the normal side)."""
-    nxt = np.roll(polygon, -1, axis=0)
-    n = np.array([
-        np.sum((polygon[:, 1] - nxt[:, 1]) * (polygon[:, 2] + nxt[:, 2])),
-        np.sum((polygon[:, 2] - nxt[:, 2]) * (polygon[:, 0] + nxt[:, 0])),
-        np.sum((polygon[:, 0] - nxt[:, 0]) * (polygon[:, 1] + nxt[:, 1])),
-    ])
-    norm = np.linalg.norm(n)
-    if norm < 1e-12:
-        raise ValueError("degenerate contact polygon (zero area)")
-    return n / norm
-
-
-def _points_in_polygon(points: np.ndarray, polygon: np.ndarray, tol: float = _INSIDE_TOLERANCE) -> np.ndarray:
-    """Closed point-in-polygon test in 2D: (m, 2) points, (k, 2) polygon -> (m,) bool."""
-    a = polygon[None, :, :]
-    b = np.roll(polygon, -1, axis=0)[None, :, :]
-    p = points[:, None, :]
-    ab = b - a
-    # On an edge (within tol) counts as inside.
-    s = np.clip(np.sum((p - a) * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=2), 1e-300), 0.0, 1.0)
-    on_edge = (np.linalg.norm(p - (a + s[..., None] * ab), axis=2) <= tol).any(axis=1)
-    # Crossing number of a ray towards +x.
-    ay, by = a[..., 1], b[..., 1]
-    straddles = (ay > p[..., 1]) != (by > p[..., 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = a[..., 0] + (p[..., 1] - ay) * ab[..., 0] / (by - ay)
-    crossings = np.sum(straddles & (p[..., 0] < x_cross), axis=1)
-    return on_edge | (crossings % 2 == 1)
-
-
-def _minimal_rotation(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector `src` onto unit vector `dst`."""
-    axis = np.cross(src, dst)
-    s, c = float(np.linalg.norm(axis)), float(np.dot(src, dst))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        perp = np.cross(src, [1.0, 0.0, 0.0] if abs(src[0]) < 0.9 else [0.0, 1.0, 0.0])
-        return pin.exp3(np.pi * perp / np.linalg.norm(perp))
-    return pin.exp3(axis / s * np.arctan2(s, c))
-
-
 @dataclass(frozen=True)
 class _SupportPlane:
     name: str
@@ -214,7 +170,7 @@ def _support_planes(supports: Sequence[ContactSurface]) -> list[_SupportPlane]:
     for surface in supports:
         for polygon in surface.polygons:
             polygon = np.asarray(polygon, dtype=float)
-            normal = _polygon_normal(polygon)
+            normal = polygon_normal(polygon)
             u = np.cross(normal, [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0])
             u /= np.linalg.norm(u)
             basis = np.stack([u, np.cross(normal, u)])
@@ -228,7 +184,7 @@ def _object_faces(object_type: ObjectType) -> tuple[list[np.ndarray], np.ndarray
     faces = [np.asarray(p, dtype=float) for p in object_type.contact.polygons]
     if not faces:
         raise ValueError(f"object type {object_type.type_id} has no contact faces")
-    return faces, np.array([_polygon_normal(f) for f in faces])
+    return faces, np.array([polygon_normal(f) for f in faces])
 
 
 def _snap_candidates(faces: list[np.ndarray], normals: np.ndarray, planes: list[_SupportPlane],
@@ -245,11 +201,11 @@ def _snap_candidates(faces: list[np.ndarray], normals: np.ndarray, planes: list[
             continue
         # Rotate about the object origin (keeps its xy) so the face lies parallel to the plane, then
         # slide along the normal so its lowest vertex sits `gap` above.
-        new_rotation = _minimal_rotation(world_normals[f], -plane.normal) @ rotation
+        new_rotation = minimal_rotation(world_normals[f], -plane.normal) @ rotation
         vertices = position + faces[f] @ new_rotation.T
         lift = gap - float(np.min((vertices - plane.origin) @ plane.normal))
         vertices = vertices + lift * plane.normal
-        if not _points_in_polygon((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all():
+        if not points_in_polygon_2d((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all():
             continue
         out.append((abs(height), pin.SE3(new_rotation, position + lift * plane.normal), plane.name))
     return out
@@ -296,7 +252,7 @@ def _no_support_reason(object_type: ObjectType, pose: pin.SE3, supports: Sequenc
     for plane in _support_planes(supports):
         f = int(np.argmin((normals @ pose.rotation.T) @ plane.normal))
         vertices = pose.translation + faces[f] @ pose.rotation.T
-        inside = _points_in_polygon((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all()
+        inside = points_in_polygon_2d((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all()
         height = float(np.min((vertices - plane.origin) @ plane.normal))
         if inside and (best is None or abs(height) < abs(best[1])):
             best = (plane.name, height)
@@ -654,7 +610,7 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
         rel_r = np.einsum("kji,kjl->kil", r_m, world_r[keep])
         d = rel_t - m.plane.origin
         height = d @ m.plane.normal
-        inside = _points_in_polygon(d @ m.plane.basis.T, m.plane.polygon_2d) & \
+        inside = points_in_polygon_2d(d @ m.plane.basis.T, m.plane.polygon_2d) & \
             (height >= -params.support_distance) & (height <= reach + params.support_distance)
         if inside.sum() < max(3, 0.5 * settled.size):
             continue

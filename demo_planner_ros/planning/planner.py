@@ -223,7 +223,7 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
     if result is not None and result.solved:
         _finish(outcome, graph, result.waypoints, rng, p, fine_valid)
     outcome.planning_time = termination.elapsed()
-    collision_s = sum(c.seconds for c in scene._checkers.values())
+    collision_s = sum(c.seconds for c in scene.state_checkers())
     outcome.profile = {"collision_s": collision_s, "ik_s": ik.stats.seconds,
                        "other_s": max(0.0, outcome.planning_time - collision_s - ik.stats.seconds),
                        "ik_calls": float(ik.stats.calls), "transition_samples": float(transitions.attempts),

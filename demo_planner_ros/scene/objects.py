@@ -29,6 +29,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.geometry import minimal_rotation, plane_basis, points_in_polygon_2d, polygon_normal
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType, Shape
 
 GRIPPER_CLEARANCE = 0.08          # panda gripper SRDF clearance; a handle needs clearance <= this
@@ -134,29 +135,10 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def polygon_normal(polygon: np.ndarray) -> np.ndarray:
-    """Unit normal of a planar polygon by Newell's method (right-hand rule over the vertex order)."""
-    p = np.asarray(polygon, dtype=float)
-    c = p.mean(axis=0)
-    n = np.cross(p - c, np.roll(p, -1, axis=0) - c).sum(axis=0)
-    norm = np.linalg.norm(n)
-    if norm < 1e-12:
-        raise ValueError("degenerate polygon: no normal (collinear or self-cancelling vertices)")
-    return n / norm
-
-
 def _fit_normal(polygon: np.ndarray) -> np.ndarray:
     """Least-squares plane normal (sign arbitrary); robust to slightly non-planar faces."""
     p = np.asarray(polygon, dtype=float)
     return np.linalg.svd(p - p.mean(axis=0))[2][2]
-
-
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, v) with u x v = normal."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(helper, normal)
-    u /= np.linalg.norm(u)
-    return u, np.cross(normal, u)
 
 
 def ordered_outward(polygon: np.ndarray, interior_point: Sequence[float]) -> np.ndarray:
@@ -168,42 +150,10 @@ def ordered_outward(polygon: np.ndarray, interior_point: Sequence[float]) -> np.
     c = p.mean(axis=0)
     if np.dot(n, c - np.asarray(interior_point, dtype=float)) < 0:
         n = -n
-    u, v = _plane_basis(n)
+    u, v = plane_basis(n)
     angles = np.arctan2((p - c) @ v, (p - c) @ u)
     order = np.argsort((angles - angles[0]) % (2 * np.pi), kind="stable")
     return p[order]
-
-
-def points_in_polygon_2d(points: np.ndarray, polygon: np.ndarray, eps: float = 1e-9) -> np.ndarray:
-    """Closed point-in-polygon test (boundary counts as inside) of (m, 2) points in a (k, 2) polygon."""
-    pts = np.atleast_2d(np.asarray(points, dtype=float))
-    a = np.asarray(polygon, dtype=float)
-    b = np.roll(a, -1, axis=0)
-    ab = b - a
-    ap = pts[:, None, :] - a[None, :, :]
-    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-    on_edge = (np.linalg.norm(ap - t[..., None] * ab, axis=-1) <= eps).any(axis=1)
-    py = pts[:, 1:2]
-    straddles = (a[None, :, 1] > py) != (b[None, :, 1] > py)
-    dy = np.where(ab[:, 1] == 0.0, 1.0, ab[:, 1])
-    x_cross = a[None, :, 0] + (py - a[None, :, 1]) * ab[None, :, 0] / dy[None, :]
-    crossings = (straddles & (pts[:, 0:1] < x_cross)).sum(axis=1)
-    return (crossings % 2 == 1) | on_edge
-
-
-def _minimal_rotation(a: np.ndarray, b: np.ndarray, fallback_axis: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector a onto unit vector b (half turn about an axis
-    orthogonal to a, preferring `fallback_axis`, when they are opposite)."""
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(np.clip(np.dot(a, b), -1.0, 1.0))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        axis = fallback_axis - np.dot(fallback_axis, a) * a
-        if np.linalg.norm(axis) < 1e-6:
-            axis = _plane_basis(a)[0]
-        return pin.exp3(np.pi * axis / np.linalg.norm(axis))
-    return pin.exp3(axis / s * math.atan2(s, c))
 
 
 def _rot_about(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -452,7 +402,7 @@ class _SupportPolygon:
     def of(support: str, surface_name: str, index: int, polygon: np.ndarray) -> "_SupportPolygon":
         p = np.asarray(polygon, dtype=float)
         n = polygon_normal(p)
-        u, v = _plane_basis(n)
+        u, v = plane_basis(n)
         o = p[0]
         return _SupportPolygon(support, surface_name, index, o, n, u, v,
                                np.stack([(p - o) @ u, (p - o) @ v], axis=1))
@@ -600,8 +550,8 @@ def rest_pose_on_surface(obj: ObjectType, face_index: int, surface_polygon_world
     z = plane.origin[2] - (n[0] * (x - plane.origin[0]) + n[1] * (y - plane.origin[1])) / n[2]
     point = np.array([x, y, z])
     z_axis = np.array([0.0, 0.0, 1.0])
-    r_face = _minimal_rotation(face.normal, -z_axis, np.array([1.0, 0.0, 0.0]))
-    rotation = _minimal_rotation(z_axis, n, z_axis) @ _rot_about(z_axis, yaw) @ r_face
+    r_face = minimal_rotation(face.normal, -z_axis, np.array([1.0, 0.0, 0.0]))
+    rotation = minimal_rotation(z_axis, n, z_axis) @ _rot_about(z_axis, yaw) @ r_face
     return pin.SE3(rotation, point + (face.offset + _lowest_height(face, gap)) * n)
 
 
@@ -653,7 +603,7 @@ def snap_details(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike,
                 continue
             # Tilt about the face centroid until the face looks straight down.
             pivot = pose.act(face.polygon.mean(axis=0))
-            correction = _minimal_rotation(normal_w, -sp.normal, sp.u)
+            correction = minimal_rotation(normal_w, -sp.normal, sp.u)
             rotation = correction @ pose.rotation
             translation = correction @ (pose.translation - pivot) + pivot
             verts = (rotation @ face.polygon.T).T + translation

@@ -166,6 +166,10 @@ class Scene:
             self._checkers[key] = checker
         return checker
 
+    def state_checkers(self) -> list[StateValidityChecker]:
+        """The checkers built so far (their `seconds` and `checks` feed the planner's profile)."""
+        return list(self._checkers.values())
+
     def checker_for(self, placements: dict[str, Placement], grasp: Grasp | None = None,
                     exempt_supports: bool = True) -> StateValidityChecker:
         """Validity checker for objects resting at `placements` (one possibly held instead).

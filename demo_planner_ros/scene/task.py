@@ -127,8 +127,11 @@ class Task:
 
     def base_poses(self, robot: str) -> list[pin.SE3]:
         if robot not in self.robots:
+            from demo_planner_ros.scene.robots import ROBOT_NAMES
+
+            known = "" if robot in ROBOT_NAMES else f"; known robots: {', '.join(ROBOT_NAMES)}"
             raise TaskError(f"task {self.name}: robot {robot!r} is not set up for this task "
-                            f"(robots of this task: {', '.join(self.robots)})")
+                            f"(robots of this task: {', '.join(self.robots)}{known})")
         if not self.robots[robot]:
             raise TaskError(f"task {self.name}: robot {robot} has no stored base poses yet "
                             f"(run `demo-planner sample-poses --task {self.name} --robot {robot} --write`)")

@@ -41,13 +41,14 @@ def test_expand_skips_invalid_combinations_with_notes_and_orders_seeds_outermost
                          planners=["keypoint"], poses=[0, 1, 10], seeds=[1, 2], max_time=5.0)
     specs = expand(config, notes)
     text = "\n".join(notes)
-    assert "task waiter" in text                            # no such task (yet): skipped, not an error
     assert "fixed-base task: mobile robot kmr_iiwa" in text
+    assert "task waiter needs a mobile robot: fixed-base robot panda skipped" in text
     assert "pose ids 10 out of range" in text
-    assert len(specs) == 2 * 2 * 2                           # seeds x poses {0, 1} x tasks {shelf_1, tunnel}
-    assert {s.robot for s in specs} == {"panda"}
+    # seeds x poses {0, 1} x (shelf_1/panda, tunnel/panda, waiter/kmr_iiwa)
+    assert len(specs) == 2 * 2 * 3
+    assert {(s.task, s.robot) for s in specs} == {("shelf_1", "panda"), ("tunnel", "panda"), ("waiter", "kmr_iiwa")}
     # Seeds outermost: the first half of the sweep is all of seed 1.
-    assert [s.seed for s in specs] == [1] * 4 + [2] * 4
+    assert [s.seed for s in specs] == [1] * 6 + [2] * 6
     with pytest.raises(ValueError, match="unknown planner"):
         expand(SweepConfig(tasks=["shelf_1"], robots=["panda"], planners=["rrt_magic"], poses=[0], seeds=[1]))
 

@@ -6,11 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from demo_planner_ros.geometry import polygon_normal
 from demo_planner_ros.scene.furniture import (
     make_furniture, robot_base_box, shelf, table, tunnel)
 from demo_planner_ros.scene.objects import (
     PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
-    placement_error, polygon_normal, rest_pose_on_surface, resting_faces, snap_details,
+    placement_error, rest_pose_on_surface, resting_faces, snap_details,
     snap_to_surface, support_set, usable_handles)
 from demo_planner_ros.scene.types import ContactSurface
 
