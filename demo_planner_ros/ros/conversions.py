@@ -34,24 +34,26 @@ class FieldError(ValueError):
 # Time
 
 
+def _sec_nanosec(seconds: float) -> dict[str, int]:
+    """The sec / nanosec fields shared by builtin_interfaces Time and Duration."""
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return {"sec": sec, "nanosec": nanosec}
+
+
 def seconds_to_time(seconds: float) -> Time:
-    ns = int(round(seconds * 1e9))
-    sec, nanosec = divmod(ns, 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
-
-
-def time_to_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+    return Time(**_sec_nanosec(seconds))
 
 
 def seconds_to_duration(seconds: float) -> Duration:
-    ns = int(round(seconds * 1e9))
-    sec, nanosec = divmod(ns, 1_000_000_000)
-    return Duration(sec=sec, nanosec=nanosec)
+    return Duration(**_sec_nanosec(seconds))
 
 
-def duration_to_seconds(d: Duration) -> float:
-    return d.sec + d.nanosec * 1e-9
+def time_to_seconds(stamp: Time | Duration) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+# Duration has the same fields as Time.
+duration_to_seconds = time_to_seconds
 
 
 # --------------------------------------------------------------------------------------------
