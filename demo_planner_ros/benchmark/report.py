@@ -149,9 +149,11 @@ def markdown_report(records: list[dict[str, Any]], figures: list[str], title: st
                      fmt(s.median_path_length), failures or "-"])
     parts = [f"# {title}", "",
              f"{len(records)} runs. Planning time and iterations are over all runs (a failed run counts with the "
-             "time it used); path length over solved runs only. Times in seconds.", "",
+             "time it used); path length over solved runs only. Times in seconds. Iterations of hpp are "
+             "its roadmap's node count (HPP reports no iteration count).", "",
              markdown_table(["task", "robot", "planner", "runs", "success", "median time", "p90 time",
-                             "median iterations", "median path length", "not answered"], rows)]
+                             "median iterations (hpp: roadmap nodes)", "median path length", "not answered"],
+                            rows)]
     ratios = hpp_ratios(stats)
     if ratios:
         parts += ["", "## HPP vs ours", "",
@@ -168,7 +170,7 @@ def markdown_report(records: list[dict[str, Any]], figures: list[str], title: st
 METRICS = {   # name -> (CellStats median field, lower, upper, axis label)
     "success_rate": ("success_rate", None, None, "success rate"),
     "planning_time": ("median_time", "p25_time", "p75_time", "planning time [s]"),
-    "iterations": ("median_iterations", "p25_iterations", "p75_iterations", "iterations"),
+    "iterations": ("median_iterations", "p25_iterations", "p75_iterations", "iterations (hpp: roadmap nodes)"),
     "path_length": ("median_path_length", "p25_path_length", "p75_path_length", "path length"),
 }
 
