@@ -23,6 +23,10 @@ class Edge:
     via: tuple[tuple[np.ndarray, int], ...] = ()
 
 
+# Nearest nodes looked at before nearest_per_tree falls back to a full sort.
+_CANDIDATES = 64
+
+
 class _StateNodes:
     """Growable contiguous storage of the nodes of one state."""
 
@@ -105,21 +109,39 @@ class Forest:
         d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
         return int(nodes.ids[int(np.argmin(d))])
 
-    def nearest_per_tree(self, state: int, q: np.ndarray, exclude_root: int | None = None) -> list[int]:
+    def random_node(self, state: int, rng: np.random.Generator) -> int:
+        nodes = self._by_state[state]
+        return int(nodes.ids[rng.integers(nodes.count)])
+
+    def nearest_per_tree(self, state: int, q: np.ndarray, exclude_root: int | None = None,
+                         limit: int | None = None) -> list[int]:
         """For every tree with nodes in `state` (but `exclude_root`'s), its node nearest to q,
-        nearest trees first."""
+        nearest trees first; only the first `limit` trees when given."""
         nodes = self._by_state[state]
         if nodes.count == 0:
             return []
         ids = nodes.ids[:nodes.count]
         d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
         roots = self._tree_root[self._node_tree_array[ids]]
+        if limit is not None and nodes.count > 4 * _CANDIDATES:
+            # The first node of each tree in distance order is that tree's nearest: when the nearest
+            # candidates already hold `limit` trees, they are the answer, without sorting every node.
+            candidates = np.argpartition(d, _CANDIDATES)[:_CANDIDATES]
+            found: list[int] = []
+            seen = {exclude_root}
+            for k in candidates[np.argsort(d[candidates])]:
+                root = int(roots[k])
+                if root not in seen:
+                    seen.add(root)
+                    found.append(int(ids[k]))
+                    if len(found) == limit:
+                        return found
         order = np.lexsort((d, roots))          # by root, then distance
         sorted_roots = roots[order]
         first = np.flatnonzero(np.r_[True, sorted_roots[1:] != sorted_roots[:-1]])
         best = order[first]
         best = best[np.argsort(d[best])]
-        return [int(ids[k]) for k in best if exclude_root is None or roots[k] != exclude_root]
+        return [int(ids[k]) for k in best if exclude_root is None or roots[k] != exclude_root][:limit]
 
     def path(self, start: int, goal: int, transition_cost: float = 10.0) -> list[tuple[int, Edge | None]]:
         """Cheapest node chain from start to goal, each node with the edge that reached it.
