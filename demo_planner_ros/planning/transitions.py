@@ -24,7 +24,9 @@ from demo_planner_ros.scene.ik import InverseKinematics
 
 @dataclass
 class TransitionParams:
-    lift_height: float = 0.03          # m along the support normal
+    # m along the support normal, tried in order: under a roof (a tunnel) the arm has no room for
+    # the first, and a lower lift still clears the support.
+    lift_heights: tuple[float, ...] = (0.03, 0.01, 0.005)
     approach_margin: float = 0.0       # m added to the handle clearance
     resolution: float = 0.01           # rad per joint between checked configurations
     ik_restarts: int = 4
@@ -87,7 +89,6 @@ class TransitionSampler:
             frozen = scene.base_q_indices
         contact = self.object_pose(transition, seed_q) * handle.placement
         pregrasp = contact * pin.SE3(np.eye(3), np.array([-(handle.clearance + p.approach_margin), 0.0, 0.0]))
-        lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, p.lift_height])) * contact
 
         q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,
                                   accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q),
@@ -98,11 +99,21 @@ class TransitionSampler:
                               frozen=frozen)
         if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, p.resolution):
             return None
-        q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid,
-                               frozen=frozen)
-        if q_lift is None or not in_grasp.segment_valid(q_contact, q_lift, p.resolution):
+        q_lift = self._lift(contact, q_contact, in_grasp, rng, frozen)
+        if q_lift is None:
             return None
         self.successes += 1
         record[0] += 1
         return TransitionSample(transition, ((q_pre, placement_state), (q_contact, placement_state),
                                              (q_contact, grasp_state), (q_lift, grasp_state)))
+
+    def _lift(self, contact: pin.SE3, q_contact: np.ndarray, in_grasp, rng: np.random.Generator,
+              frozen: np.ndarray | None) -> np.ndarray | None:
+        """The lifted configuration of the first lift height that is reachable and collision-free."""
+        for height in self.params.lift_heights:
+            lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact
+            q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid,
+                                   frozen=frozen)
+            if q_lift is not None and in_grasp.segment_valid(q_contact, q_lift, self.params.resolution):
+                return q_lift
+        return None
