@@ -19,8 +19,10 @@ from demo_planner_ros.planning.forest import Forest, _StateNodes
 from demo_planner_ros.planning.graph import ConstraintGraph, State
 from demo_planner_ros.planning.samplers import Sampler
 from demo_planner_ros.planning.termination import Termination
+from demo_planner_ros.planning.tracking import TrackingParams, track
 from demo_planner_ros.planning.transitions import TransitionSample, TransitionSampler
 from demo_planner_ros.scene.collision import interpolate
+from demo_planner_ros.scene.ik import InverseKinematics
 
 
 @dataclass
@@ -31,6 +33,8 @@ class RrtParams:
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
+    follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
 
 
 @dataclass
@@ -56,12 +60,17 @@ class SearchResult:
 
 class MultiTreeRRT:
     def __init__(self, graph: ConstraintGraph, sampler: Sampler, transitions: TransitionSampler,
-                 rng: np.random.Generator, params: RrtParams | None = None):
+                 rng: np.random.Generator, params: RrtParams | None = None,
+                 tracking_ik: InverseKinematics | None = None):
+        """tracking_ik: with a sampler that has `follow_target` (the demonstration-guided one), grasp
+        states also grow by tracking the demonstrated object motion with this IK."""
         self.graph = graph
         self.sampler = sampler
         self.transitions = transitions
         self.rng = rng
         self.params = params or RrtParams()
+        self._follow_target = getattr(sampler, "follow_target", None) if tracking_ik is not None else None
+        self._tracking_ik = tracking_ik
         scene = graph.scene
         self.q_start = scene.start_configuration()
         self.forest = Forest(scene.robot.model.nq, len(graph.states))
@@ -121,8 +130,9 @@ class MultiTreeRRT:
         """Try to join `node` with each other tree that has nodes in its state (RRT-Connect)."""
         state = self.forest.state[node]
         q = self.forest.q[node]
-        others = self.forest.nearest_per_tree(state, q, exclude_root=self.forest.root(node))
-        for other in others[:self.params.link_trees]:
+        others = self.forest.nearest_per_tree(state, q, exclude_root=self.forest.root(node),
+                                              limit=self.params.link_trees)
+        for other in others:
             if self.forest.same_tree(other, node):
                 continue   # merged meanwhile through another tree
             reached_node, reached = self._grow_from(other, q, None)
@@ -157,9 +167,30 @@ class MultiTreeRRT:
         self._link_to_other_trees(a)
         self._link_to_other_trees(b)
 
+    def _follow(self, state: State) -> None:
+        """Grow a random node of a grasp state along the demonstrated object motion."""
+        node = self.forest.random_node(state.index, self.rng)
+        q = self.forest.q[node]
+        handle = state.grasp.handle
+        target = self._follow_target(state, self.graph.scene.held_object_pose(q, handle), self.rng)
+        if target is None:
+            return
+        path = track(q, target * handle.placement, self._tracking_ik, self.graph.checker(state), self.rng,
+                     self.params.resolution, self.params.tracking)
+        for q_next in path:
+            new = self._add(q_next, state.index, self.forest.root(node))
+            self.forest.connect(node, new)
+            node = new
+        if path:
+            self._link_to_other_trees(node)
+
     def _grow(self) -> None:
         states = self.forest.states_with_nodes()
         state = self.graph.states[states[self.rng.integers(len(states))]]
+        if (state.is_grasp and self._follow_target is not None
+                and self.rng.random() < self.params.follow_probability):
+            self._follow(state)
+            return
         q_rand = self.sampler.sample(state, self.rng, self.seed_for)
         near = self.forest.nearest(state.index, q_rand)
         node, _ = self._grow_from(near, q_rand, self.params.extend_step)

@@ -48,6 +48,11 @@ class GuidedSamplingParams:
     ik_iterations: int = 30
     ik_translation_tolerance: float = 5e-3
     ik_rotation_tolerance: float = 2e-2
+    # Following the demonstration from a node: the target is the demonstrated pose this far along
+    # the demonstrated path (either way) from the one nearest the node's object, with small noise.
+    follow_distance: float = 0.12            # m of demonstrated object travel
+    follow_translation_sigma: float = 0.005  # m
+    follow_rotation_sigma: float = np.deg2rad(1.0)
 
 
 class DemonstrationGuidedSampler:
@@ -64,6 +69,9 @@ class DemonstrationGuidedSampler:
             rotation_tolerance=self.params.ik_rotation_tolerance))
         self.ik.stats = ik.stats           # one IK account for the planner's profile
         self.in_hand_poses = [np.asarray(p, dtype=float) for p in in_hand_poses]
+        # Object travel along each demonstrated carry, from its first in-hand pose.
+        self._arc_length = [np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))]
+                            if len(p) else np.zeros(0) for p in self.in_hand_poses]
         self.guided = 0
         self.fallbacks = 0
 
@@ -73,6 +81,20 @@ class DemonstrationGuidedSampler:
             return None
         demonstrated = se3_from_xyzquat(poses[rng.integers(len(poses))])
         return perturb_pose(demonstrated, rng, self.params.translation_sigma, self.params.rotation_sigma)
+
+    def follow_target(self, state: State, object_pose: pin.SE3, rng: np.random.Generator) -> pin.SE3 | None:
+        """Where the demonstration takes the held object next from `object_pose`: the demonstrated
+        pose `follow_distance` further along (or back along, at random: trees grow from both ends of
+        a carry) from the demonstrated pose nearest to it, slightly perturbed."""
+        poses = self.in_hand_poses[state.step] if state.step < len(self.in_hand_poses) else None
+        if poses is None or len(poses) == 0:
+            return None
+        arc = self._arc_length[state.step]
+        nearest = int(np.argmin(np.sum((poses[:, :3] - object_pose.translation) ** 2, axis=1)))
+        wanted = arc[nearest] + (self.params.follow_distance if rng.random() < 0.5 else -self.params.follow_distance)
+        index = int(np.clip(np.searchsorted(arc, wanted), 0, len(poses) - 1))
+        return perturb_pose(se3_from_xyzquat(poses[index]), rng, self.params.follow_translation_sigma,
+                            self.params.follow_rotation_sigma)
 
     def sample(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None = None) -> np.ndarray:
         if state.is_grasp:

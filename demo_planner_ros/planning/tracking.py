@@ -1,0 +1,50 @@
+"""Steering by Cartesian tracking: move the gripper along a straight line in SE(3), one short IK
+step at a time, each solved from the previous configuration.
+
+A joint-space straight segment between two grasp configurations bends the held object's path; where
+the object has millimetres to spare (a box sliding through a tunnel) only a motion that keeps the
+object on its line gets through. Each step is a small joint motion on the same IK branch, checked as
+a straight joint-space segment like any other edge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.scene.collision import StateValidityChecker
+from demo_planner_ros.scene.ik import InverseKinematics
+
+
+@dataclass
+class TrackingParams:
+    translation_step: float = 0.02   # m of gripper travel per IK step
+    rotation_step: float = 0.1       # rad of gripper rotation per IK step
+    max_steps: int = 8               # steps per extension (about 16 cm)
+    max_joint_jump: float = 0.3      # rad; a bigger step means IK left the branch
+
+
+def track(q_from: np.ndarray, target: pin.SE3, ik: InverseKinematics, checker: StateValidityChecker,
+          rng: np.random.Generator, resolution: float, params: TrackingParams | None = None) -> list[np.ndarray]:
+    """Configurations moving the gripper from its pose at q_from towards `target` (world), stopping
+    at the first step that fails IK, jumps, or collides; q_from itself is not included."""
+    p = params or TrackingParams()
+    start = ik.gripper_pose(q_from)
+    twist = pin.log6(start.actInv(target)).vector
+    total = max(1, math.ceil(max(np.linalg.norm(twist[:3]) / p.translation_step,
+                                 np.linalg.norm(twist[3:]) / p.rotation_step)))
+    path: list[np.ndarray] = []
+    q = q_from
+    for i in range(1, min(total, p.max_steps) + 1):
+        goal = start * pin.exp6(pin.Motion(twist * (i / total)))
+        q_next = ik.solve(goal, rng, seed_q=q, restarts=0)
+        if q_next is None or np.max(np.abs(q_next - q)) > p.max_joint_jump:
+            break
+        if not checker.segment_valid(q, q_next, resolution):
+            break
+        path.append(q_next)
+        q = q_next
+    return path
