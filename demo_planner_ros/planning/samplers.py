@@ -75,9 +75,14 @@ class DemonstrationGuidedSampler:
         self.guided = 0
         self.fallbacks = 0
 
-    def target_object_pose(self, state: State, rng: np.random.Generator) -> pin.SE3 | None:
+    def _carry(self, state: State) -> np.ndarray | None:
+        """The demonstrated in-hand poses of the grasp state's pick, None when there are none."""
         poses = self.in_hand_poses[state.step] if state.step < len(self.in_hand_poses) else None
-        if poses is None or len(poses) == 0:
+        return poses if poses is not None and len(poses) else None
+
+    def target_object_pose(self, state: State, rng: np.random.Generator) -> pin.SE3 | None:
+        poses = self._carry(state)
+        if poses is None:
             return None
         demonstrated = se3_from_xyzquat(poses[rng.integers(len(poses))])
         return perturb_pose(demonstrated, rng, self.params.translation_sigma, self.params.rotation_sigma)
@@ -86,8 +91,8 @@ class DemonstrationGuidedSampler:
         """Where the demonstration takes the held object next from `object_pose`: the demonstrated
         pose `follow_distance` further along (or back along, at random: trees grow from both ends of
         a carry) from the demonstrated pose nearest to it, slightly perturbed."""
-        poses = self.in_hand_poses[state.step] if state.step < len(self.in_hand_poses) else None
-        if poses is None or len(poses) == 0:
+        poses = self._carry(state)
+        if poses is None:
             return None
         arc = self._arc_length[state.step]
         nearest = int(np.argmin(np.sum((poses[:, :3] - object_pose.translation) ** 2, axis=1)))
