@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -85,6 +86,46 @@ def write_ascii_stl(triangles: np.ndarray, path: Path, name: str = "solid") -> N
         lines += ["    endloop", "  endfacet"]
     lines.append(f"endsolid {name}")
     path.write_text("\n".join(lines) + "\n")
+
+
+def hull_triangles(convex, tolerance: float = 1e-9) -> np.ndarray:
+    """(n, 3, 3) triangles of a coal convex hull, from its points and facet planes (n.x + d <= 0
+    inside): each facet's points ordered around their centre and fanned."""
+    points = np.asarray(convex.points())
+    triangles = []
+    for normal, offset in zip(np.asarray(convex.normals()), np.asarray(convex.offsets())):
+        facet = points[np.abs(points @ normal + offset) < tolerance]
+        if len(facet) < 3:
+            continue
+        centre = facet.mean(axis=0)
+        u = facet[0] - centre
+        u /= np.linalg.norm(u)
+        v = np.cross(normal, u)
+        ring = facet[np.argsort(np.arctan2((facet - centre) @ v, (facet - centre) @ u))]
+        triangles += [(ring[0], ring[k], ring[k + 1]) for k in range(1, len(ring) - 1)]
+    return np.array(triangles, dtype=float).reshape(-1, 3, 3)
+
+
+def _robot_urdf_with_hulls(robot, out: Path) -> Path:
+    """The robot's URDF with each collision mesh replaced by the convex hull our checker uses.
+
+    HPP would otherwise check the meshes themselves; the UR5's are not convex, and HPP found paths
+    through the space between a mesh and its hull that our validation then refused."""
+    tree = ET.parse(MODELS_DIR / f"{robot.spec.name}.urdf")
+    geometries = {g.name: g for g in robot.collision_model.geometryObjects}
+    for link in tree.getroot().iter("link"):
+        for k, collision in enumerate(link.findall("collision")):
+            mesh = collision.find("geometry/mesh")
+            geometry = geometries.get(f"{link.get('name')}_{k}")
+            if mesh is None or geometry is None or not isinstance(geometry.geometry, coal.ConvexBase):
+                continue
+            stl = out / f"hull_{geometry.name}.stl"
+            write_ascii_stl(hull_triangles(geometry.geometry), stl, geometry.name)
+            mesh.set("filename", str(stl.resolve()))
+            mesh.attrib.pop("scale", None)     # the hull's points are already scaled
+    urdf = out / f"{robot.spec.name}.urdf"
+    tree.write(urdf)
+    return urdf
 
 
 def _collision(link: ET.Element, shape: Shape, placement: pin.SE3, mesh_dir: Path, mesh_name: str) -> None:
@@ -185,7 +226,7 @@ def _export_robot(scene: Scene, out: Path, gripper_clearance: float | None) -> d
     _write_xml(root, srdf)
     return {
         "prefix": spec.name,
-        "urdf": str((MODELS_DIR / f"{spec.name}.urdf").resolve()),
+        "urdf": str(_robot_urdf_with_hulls(robot, out).resolve()),
         "srdf": srdf.name,
         "base_pose": [float(v) for v in xyzquat_from_se3(robot.base_pose)],
         "joint_names": list(spec.joint_names),

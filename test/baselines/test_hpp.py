@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 from demo_planner_ros.baselines.hpp import _run_worker, hpp_prefix, plan_with_hpp
-from demo_planner_ros.baselines.hpp_export import export_scene, prism_triangles
+from demo_planner_ros.baselines.hpp_export import export_scene, hull_triangles, prism_triangles
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.planner import PlannerParams
 from demo_planner_ros.planning.problem import build_problem
@@ -93,6 +93,34 @@ def test_export_handles_contacts_and_prism(tmp_path):
     # Start / goal objects from the first / last stage.
     first = scene.object_pose(scene.stages[0]["mustard_bottle"])
     assert np.allclose(spec["start_objects"][1][:3], first.translation)
+
+
+def test_exported_robot_collides_with_our_hulls_not_its_meshes(tmp_path):
+    # The UR5's meshes are not convex; our checker uses their hulls, and so must HPP.
+    scene = Scene(load_task("shelf_1"), "ur5", 0)
+    exported = export_scene(scene, tmp_path)
+    urdf = ET.parse(exported.spec["robot"]["urdf"]).getroot()
+    hulls = {g.name: g.geometry for g in scene.robot.collision_model.geometryObjects}
+    meshes = 0
+    for link in urdf.iter("link"):
+        for k, collision in enumerate(link.findall("collision")):
+            mesh = collision.find("geometry/mesh")
+            if mesh is None:
+                continue
+            meshes += 1
+            name = f"{link.get('name')}_{k}"
+            assert Path(mesh.get("filename")) == (tmp_path / f"hull_{name}.stl").resolve()
+            points = np.asarray(hulls[name].points())
+            tris = hull_triangles(hulls[name])
+            # Closed and outward: the signed volume is positive and the centroid is inside every
+            # facet plane; every hull point is a vertex.
+            volume = np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2])).sum() / 6
+            assert volume > 0
+            centre = points.mean(axis=0)
+            normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+            assert np.all(np.einsum("ij,ij->i", normals, tris[:, 0] - centre) > 0)
+            assert len(np.unique(tris.reshape(-1, 3).round(12), axis=0)) == len(points)
+    assert meshes >= 7                          # six UR5 links and the Franka hand's
 
 
 def test_solves_tiny_task_and_passes_validation(tiny_task):
