@@ -95,10 +95,11 @@ class JobQueue:
         with self._cond:
             if self._closed:
                 raise QueueFull("the node is shutting down")
-            busy = self._current is not None or bool(self._pending)
-            if busy and len(self._pending) >= self.max_pending:
+            # With no job running, the first pending one is not waiting: the worker is taking it.
+            waiting = len(self._pending) - (0 if self._current is not None else 1)
+            if waiting >= self.max_pending:
                 running = f"job {self._current.id} is planning" if self._current else "a job is starting"
-                raise QueueFull(f"queue full: {running} and {len(self._pending)} job(s) wait "
+                raise QueueFull(f"queue full: {running} and {waiting} job(s) wait "
                                 f"(queue_size {self.max_pending})")
             job.state = QUEUED
             self._pending.append(job)
