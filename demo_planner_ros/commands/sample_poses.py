@@ -15,6 +15,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-candidates", type=int, default=400)
     parser.add_argument("--write", action="store_true", help="store the poses in the task YAML")
+    parser.add_argument("--attempts", type=int, default=15,
+                        help="IK attempts per handle and pick end before a pose is refused")
+    parser.add_argument("--check", action="store_true",
+                        help="check the task's stored base poses instead of drawing new ones")
     parser.add_argument("--verbose", action="store_true")
 
 
@@ -25,6 +29,8 @@ def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.scene.task import load_task, save_task
 
     task = load_task(args.task)
+    if args.check:
+        return _check_stored(task, args)
     for robot in args.robot:
         name = robot_spec(robot).name
         log = (lambda m: print(m, file=sys.stderr)) if args.verbose else None
@@ -37,3 +43,20 @@ def run(args: argparse.Namespace) -> int:
         save_task(task, task.source)
         print(f"wrote {task.source}")
     return 0
+
+
+def _check_stored(task, args: argparse.Namespace) -> int:
+    """One line per stored pose; exit status 1 when any fails the check."""
+    import numpy as np
+
+    from demo_planner_ros.scene.base_poses import check_base_pose
+    from demo_planner_ros.scene.robots import robot_spec
+
+    failed = 0
+    for robot in args.robot:
+        name = robot_spec(robot).name
+        for k, pose in enumerate(task.base_poses(name)):
+            check = check_base_pose(task, name, pose, np.random.default_rng(args.seed), args.attempts)
+            failed += not check.ok
+            print(f"{task.name} {name} pose {k}: {'ok' if check.ok else 'fails: ' + check.reason}", flush=True)
+    return 1 if failed else 0

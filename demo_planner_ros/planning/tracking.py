@@ -48,3 +48,39 @@ def track(q_from: np.ndarray, target: pin.SE3, ik: InverseKinematics, checker: S
         path.append(q_next)
         q = q_next
     return path
+
+
+def straight_carry_reach(graph, pick: int, ik: InverseKinematics, rng: np.random.Generator,
+                         lift: float = 0.005, step: float = 0.005, attempts: int = 10,
+                         resolution: float = 0.01, max_joint_jump: float = 0.15) -> float:
+    """Largest share (0..1) of the straight line between a pick's two placements, raised by `lift`,
+    along which the gripper carries the object without collision, over handles, directions (from
+    the grasp or from the release) and `attempts` IK starts per end. 1.0: some handle gets through."""
+    scene = graph.scene
+    obj = graph.picked_object(pick)
+    a = scene.object_pose(scene.stages[pick][obj])
+    b = scene.object_pose(scene.stages[pick + 1][obj])
+    up = np.array([0.0, 0.0, lift])
+    count = max(2, math.ceil(np.linalg.norm(b.translation - a.translation) / step) + 1)
+    line = [pin.SE3(a.rotation, a.translation * (1 - u) + b.translation * u + up)
+            for u in np.linspace(0.0, 1.0, count)]
+    best = 0.0
+    for state in graph.grasps[pick]:
+        checker = graph.checker(state)
+        handle = state.grasp.handle.placement
+        for poses in (line, line[::-1]):
+            for _ in range(attempts):
+                q = ik.solve(poses[0] * handle, rng, restarts=3, accept=checker.is_valid)
+                if q is None:
+                    continue
+                done = 0
+                for pose in poses[1:]:
+                    q_next = ik.solve(pose * handle, rng, seed_q=q, restarts=0)
+                    if (q_next is None or np.max(np.abs(q_next - q)) > max_joint_jump
+                            or not checker.segment_valid(q, q_next, resolution)):
+                        break
+                    q, done = q_next, done + 1
+                best = max(best, done / (count - 1))
+                if best == 1.0:
+                    return best
+    return best

@@ -1,6 +1,7 @@
 """Robot base poses from which a task can be done: the start and goal configurations are
 collision-free and every pick's grasp and release has an executable transition (IK onto some
-handle, approach and lift all collision-free)."""
+handle, approach and lift all collision-free) and, for tasks with `straight_carries`, every carry
+can slide straight from its grasp to its release."""
 
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
     # Imported here: planning builds on scene, not the other way round, except for this check.
     from demo_planner_ros.planning.graph import ConstraintGraph
     from demo_planner_ros.planning.planner import find_pick_transitions
+    from demo_planner_ros.planning.tracking import straight_carry_reach
     from demo_planner_ros.planning.transitions import TransitionSampler
     from demo_planner_ros.scene.ik import InverseKinematics
     from demo_planner_ros.scene.scene import Scene
@@ -44,11 +46,18 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
         checker = graph.checker(state)
         if not checker.is_valid(q0):
             return PoseCheck(False, f"{name} configuration in collision: {checker.collisions(q0)[:2]}")
-    sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+    ik = InverseKinematics(scene.robot)
+    sampler = TransitionSampler(graph, ik)
     for j in range(graph.num_picks):
         _, why = find_pick_transitions(graph, sampler, j, rng, attempts_per_end, q0)
         if why is not None:
             return PoseCheck(False, why)
+    if task.straight_carries:
+        for j in range(graph.num_picks):
+            reach = straight_carry_reach(graph, j, ik, rng)
+            if reach < 1.0:
+                return PoseCheck(False, f"pick {j} ({graph.picked_object(j)}): no handle carries it straight "
+                                        f"to its release (at best {reach:.0%} of the way)")
     return PoseCheck(True, "ok")
 
 

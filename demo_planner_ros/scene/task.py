@@ -103,6 +103,9 @@ class Task:
     # snapped onto supports) or "task" (these placements; the bag only gives the in-hand motion and
     # the pick order). Imported benchmark recordings use "task": their subgoals are exact.
     key_poses: str = "demonstration"
+    # The carries go through passages only a straight slide between the two placements gets through
+    # (the tunnel): a base pose qualifies only if the gripper can carry the object along that line.
+    straight_carries: bool = False
 
     @property
     def object_ids(self) -> list[str]:
@@ -151,6 +154,8 @@ class Task:
         out["default_robot"] = self.default_robot
         if self.key_poses != "demonstration":
             out["key_poses"] = self.key_poses
+        if self.straight_carries:
+            out["straight_carries"] = True
         out["furniture"] = [
             {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
@@ -307,7 +312,7 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     return Task(name=name, description=description, furniture=furniture, objects=objects,
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
                 demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
-                key_poses=key_poses)
+                key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)))
 
 
 def bundled_task_names() -> list[str]:
