@@ -25,23 +25,34 @@ class Edge:
 
 # Nearest nodes looked at before nearest_per_tree falls back to a full sort.
 _CANDIDATES = 64
+# Trees beyond the candidates searched one masked pass each up to this many; more, one sort.
+_MASKED_SEARCH_TREES = 8
 
 
 class _StateNodes:
-    """Growable contiguous storage of the nodes of one state."""
+    """Growable contiguous storage of the nodes of one state, with each node's squared norm so
+    that distance ranking is one matrix-vector product (|x|^2 - 2 x.q, the same order as |x - q|^2)."""
 
     def __init__(self, nq: int, capacity: int = 256):
         self.q = np.empty((capacity, nq))
+        self.sq_norm = np.empty(capacity)
         self.ids = np.empty(capacity, dtype=np.int64)
         self.count = 0
 
     def add(self, node: int, q: np.ndarray) -> None:
         if self.count == len(self.ids):
             self.q = np.concatenate([self.q, np.empty_like(self.q)])
+            self.sq_norm = np.concatenate([self.sq_norm, np.empty_like(self.sq_norm)])
             self.ids = np.concatenate([self.ids, np.empty_like(self.ids)])
         self.q[self.count] = q
+        self.sq_norm[self.count] = float(np.dot(q, q))
         self.ids[self.count] = node
         self.count += 1
+
+    def ranking(self, q: np.ndarray) -> np.ndarray:
+        """|x - q|^2 - |q|^2 for every stored x: ranks nodes by distance to q."""
+        n = self.count
+        return self.sq_norm[:n] - 2.0 * (self.q[:n] @ q)
 
 
 @dataclass
@@ -56,6 +67,7 @@ class Forest:
         self._by_state = [_StateNodes(self.nq) for _ in range(self.num_states)]
         self._tree_root = np.empty(0, dtype=np.int64)
         self._node_tree_array = np.empty(64, dtype=np.int64)
+        self._state_roots: list[set[int]] = [set() for _ in range(self.num_states)]
 
     # ------------------------------------------------------------------------------- building
     @property
@@ -79,6 +91,7 @@ class Forest:
             self._node_tree_array = np.concatenate([self._node_tree_array, np.empty_like(self._node_tree_array)])
         self._node_tree_array[node] = tree
         self._by_state[state].add(node, q)
+        self._state_roots[state].add(self.root(node))
         return node
 
     def connect(self, a: int, b: int, via: tuple[tuple[np.ndarray, int], ...] = ()) -> None:
@@ -89,6 +102,10 @@ class Forest:
         if ra != rb:
             keep, drop = min(ra, rb), max(ra, rb)
             self._tree_root[self._tree_root == drop] = keep
+            for roots in self._state_roots:
+                if drop in roots:
+                    roots.discard(drop)
+                    roots.add(keep)
 
     # -------------------------------------------------------------------------------- queries
     def root(self, node: int) -> int:
@@ -103,11 +120,14 @@ class Forest:
     def states_with_nodes(self) -> list[int]:
         return [s for s in range(self.num_states) if self._by_state[s].count]
 
+    def holds_several_trees(self, state: int) -> bool:
+        """Whether the nodes of `state` belong to more than one tree."""
+        return len(self._state_roots[state]) > 1
+
     def nearest(self, state: int, q: np.ndarray) -> int:
         """Nearest node to q among the nodes of `state` (Euclidean joint-space distance)."""
         nodes = self._by_state[state]
-        d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
-        return int(nodes.ids[int(np.argmin(d))])
+        return int(nodes.ids[int(np.argmin(nodes.ranking(q)))])
 
     def random_node(self, state: int, rng: np.random.Generator) -> int:
         nodes = self._by_state[state]
@@ -118,30 +138,35 @@ class Forest:
         """For every tree with nodes in `state` (but `exclude_root`'s), its node nearest to q,
         nearest trees first; only the first `limit` trees when given."""
         nodes = self._by_state[state]
-        if nodes.count == 0:
+        others = self._state_roots[state] - {exclude_root}
+        if not others:
             return []
         ids = nodes.ids[:nodes.count]
-        d = np.sum((nodes.q[:nodes.count] - q) ** 2, axis=1)
+        d = nodes.ranking(q)
         roots = self._tree_root[self._node_tree_array[ids]]
-        if limit is not None and nodes.count > 4 * _CANDIDATES:
+        wanted = len(others) if limit is None else min(limit, len(others))
+        best: dict[int, int] = {}            # root -> index of its nearest node
+        if nodes.count > 4 * _CANDIDATES:
             # The first node of each tree in distance order is that tree's nearest: when the nearest
-            # candidates already hold `limit` trees, they are the answer, without sorting every node.
+            # candidates hold all the trees wanted, they are the answer, without sorting every node.
             candidates = np.argpartition(d, _CANDIDATES)[:_CANDIDATES]
-            found: list[int] = []
-            seen = {exclude_root}
             for k in candidates[np.argsort(d[candidates])]:
                 root = int(roots[k])
-                if root not in seen:
-                    seen.add(root)
-                    found.append(int(ids[k]))
-                    if len(found) == limit:
-                        return found
-        order = np.lexsort((d, roots))          # by root, then distance
-        sorted_roots = roots[order]
-        first = np.flatnonzero(np.r_[True, sorted_roots[1:] != sorted_roots[:-1]])
-        best = order[first]
-        best = best[np.argsort(d[best])]
-        return [int(ids[k]) for k in best if exclude_root is None or roots[k] != exclude_root][:limit]
+                if root in others and root not in best:
+                    best[root] = int(k)
+                    if len(best) == wanted:
+                        return [int(ids[i]) for i in best.values()]
+        missing = others - best.keys()
+        if len(missing) <= _MASKED_SEARCH_TREES:
+            for root in missing:          # one vectorized pass per far tree
+                best[root] = int(np.argmin(np.where(roots == root, d, np.inf)))
+        else:
+            order = np.lexsort((d, roots))          # by root, then distance
+            sorted_roots = roots[order]
+            first = order[np.flatnonzero(np.r_[True, sorted_roots[1:] != sorted_roots[:-1]])]
+            best = {int(roots[k]): int(k) for k in first if int(roots[k]) in others}
+        nearest_first = sorted(best.values(), key=lambda k: d[k])
+        return [int(ids[k]) for k in nearest_first][:limit]
 
     def path(self, start: int, goal: int, transition_cost: float = 10.0) -> list[tuple[int, Edge | None]]:
         """Cheapest node chain from start to goal, each node with the edge that reached it.
@@ -204,3 +229,6 @@ class Forest:
             count += 1
         self._node_tree_array[:n] = label
         self._tree_root = np.arange(count, dtype=np.int64)
+        self._state_roots = [set() for _ in range(self.num_states)]
+        for node in range(n):
+            self._state_roots[self.state[node]].add(int(label[node]))

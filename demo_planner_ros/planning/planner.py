@@ -37,6 +37,7 @@ class PlannerParams:
     translation_noise: float = 0.2            # m, sigma of guided targets
     rotation_noise: float = float(np.deg2rad(1.0))   # rad
     follow_probability: float = 0.2          # demo_guided: grasp-state growth along the demo (0.2 beat 0.1-0.8)
+    single_tree_state_weight: float = 1.0    # growth weight of a state holding one tree only
     eta_sample_tree: float = 0.1             # 0.1 beat 0.2 and 0.35 on shelf_2/3 (demo_guided, panda)
     extend_step: float = 0.6
     resolution: float = 0.01                  # rad per joint, planning collision checks
@@ -191,7 +192,7 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
     transitions = TransitionSampler(graph, ik, TransitionParams(resolution=p.resolution))
     rrt = MultiTreeRRT(graph, sampler, transitions, rng, RrtParams(
         eta_sample_tree=p.eta_sample_tree, extend_step=p.extend_step, resolution=p.resolution,
-        follow_probability=p.follow_probability),
+        follow_probability=p.follow_probability, single_tree_state_weight=p.single_tree_state_weight),
         tracking_ik=sampler.ik if planner == "demo_guided" else None)
     outcome = PlanOutcome(False, "", planner, warnings=list(problem.warnings))
 

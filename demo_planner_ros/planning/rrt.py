@@ -34,6 +34,9 @@ class RrtParams:
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
     follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
+    # Relative chance of growing a state whose nodes are all in one tree: there, growth links
+    # nothing until a transition roots another tree in it (1.0: every state alike, as in the thesis).
+    single_tree_state_weight: float = 1.0
     tracking: TrackingParams = field(default_factory=TrackingParams)
 
 
@@ -95,8 +98,7 @@ class MultiTreeRRT:
         nodes = self._gripper_positions[state.index]
         if nodes.count == 0:
             return None
-        d = np.sum((nodes.q[:nodes.count] - target.translation) ** 2, axis=1)
-        return self.forest.q[int(nodes.ids[int(np.argmin(d))])]
+        return self.forest.q[int(nodes.ids[int(np.argmin(nodes.ranking(target.translation)))])]
 
     def _steer(self, from_node: int, target: np.ndarray, max_distance: float | None) -> tuple[np.ndarray, bool]:
         """Walk the straight segment from a node towards target (at most max_distance); return the
@@ -184,9 +186,16 @@ class MultiTreeRRT:
         if path:
             self._link_to_other_trees(node)
 
-    def _grow(self) -> None:
+    def _pick_growth_state(self) -> int:
         states = self.forest.states_with_nodes()
-        state = self.graph.states[states[self.rng.integers(len(states))]]
+        w_single = self.params.single_tree_state_weight
+        if w_single == 1.0:
+            return states[self.rng.integers(len(states))]
+        weights = np.array([1.0 if self.forest.holds_several_trees(s) else w_single for s in states])
+        return states[int(self.rng.choice(len(states), p=weights / weights.sum()))]
+
+    def _grow(self) -> None:
+        state = self.graph.states[self._pick_growth_state()]
         if (state.is_grasp and self._follow_target is not None
                 and self.rng.random() < self.params.follow_probability):
             self._follow(state)

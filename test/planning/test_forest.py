@@ -43,3 +43,27 @@ def test_nearest_per_tree_matches_brute_force_with_and_without_limit():
             assert forest.nearest_per_tree(state, q, exclude_root=exclude) == expected
             for limit in (1, 4):
                 assert forest.nearest_per_tree(state, q, exclude_root=exclude, limit=limit) == expected[:limit]
+
+
+def _several_trees_brute_force(forest: Forest, state: int) -> bool:
+    return len({forest.root(n) for n in range(forest.num_nodes) if forest.state[n] == state}) > 1
+
+
+def test_holds_several_trees_follows_merges_and_rebuilds():
+    rng = np.random.default_rng(1)
+    forest = Forest(nq=3, num_states=4)
+    ids = [forest.new_tree() for _ in range(30)]
+    for _ in range(300):
+        forest.add_node(rng.uniform(-1, 1, 3), int(rng.integers(4)), ids[int(rng.integers(30))])
+    seen = set()
+    for _ in range(120):
+        a, b = (int(x) for x in rng.integers(forest.num_nodes, size=2))
+        forest.connect(a, b)
+        flags = [forest.holds_several_trees(s) for s in range(4)]
+        assert flags == [_several_trees_brute_force(forest, s) for s in range(4)]
+        seen.update(flags)
+    assert seen == {True, False}          # the forest went from many trees per state to one
+    forest.remove_edge(*next((a, e.other) for a in range(forest.num_nodes) for e in forest.edges[a]))
+    forest.rebuild_trees()
+    assert [forest.holds_several_trees(s) for s in range(4)] == [_several_trees_brute_force(forest, s)
+                                                                 for s in range(4)]
