@@ -1,8 +1,9 @@
 """Multi-tree RRT-Connect over the demonstration's constraint graph (thesis Alg. 1-3).
 
 Each iteration either samples a transition and roots a new tree on it (probability
-`eta_sample_tree`), or grows: picks a state that has nodes, draws a target in it, extends the
-nearest node towards it and tries to link the new node to every other tree in that state. The search
+`eta_sample_tree`), or grows: picks a state that has nodes (one holding several trees, where growth
+can link them, ten times likelier by default), draws a target in it, extends the nearest node
+towards it and tries to link the new node to the nearest other trees in that state. The search
 ends when the start and goal nodes are in one tree.
 """
 
@@ -36,7 +37,7 @@ class RrtParams:
     follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
     # nothing until a transition roots another tree in it (1.0: every state alike, as in the thesis).
-    single_tree_state_weight: float = 1.0
+    single_tree_state_weight: float = 0.1
     tracking: TrackingParams = field(default_factory=TrackingParams)
 
 
