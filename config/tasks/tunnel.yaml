@@ -3,6 +3,7 @@ description: push a sugar box into a narrow tunnel from one side, let go inside,
   (objects cannot pass the tunnel's invisible walls)
 demonstration: ../../bags/tunnel.mcap
 default_robot: panda
+straight_carries: true
 furniture:
 - id: table
   type: table
@@ -39,7 +40,6 @@ objects:
       xyz: [0.22, 0.0, 0.841036823]
       quat_xyzw: [-0.001713807612, 0.005794301926, 0.707093872456, 0.707093872456]
 sequence: [sugar_box, sugar_box]
-straight_carries: true
 robots:
   panda:
     sampling:
@@ -91,6 +91,10 @@ robots:
       quat_xyzw: [0.0, 0.0, 0.624096602708, 0.781347189467]
     - xyz: [-0.244849485, -0.491607507, 0.914395874]
       quat_xyzw: [0.0, 0.0, 0.641032843991, 0.767513448042]
+    - xyz: [0.239391963, -0.369641814, 0.918871786]
+      quat_xyzw: [0.0, 0.0, 0.663390430126, 0.748273437466]
+    - xyz: [-0.006965518, -0.430057437, 0.818963337]
+      quat_xyzw: [0.0, 0.0, 0.842808220424, 0.53821399423]
   iiwa:
     sampling:
       x: [-0.25, 0.25]

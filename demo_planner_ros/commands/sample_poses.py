@@ -15,6 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-candidates", type=int, default=400)
     parser.add_argument("--write", action="store_true", help="store the poses in the task YAML")
+    parser.add_argument("--append", action="store_true",
+                        help="keep the stored poses and add --count new ones after them")
     parser.add_argument("--attempts", type=int, default=15,
                         help="IK attempts per handle and pick end before a pose is refused")
     parser.add_argument("--check", action="store_true",
@@ -35,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
         name = robot_spec(robot).name
         log = (lambda m: print(m, file=sys.stderr)) if args.verbose else None
         poses = sample_base_poses(task, name, args.count, args.seed, args.max_candidates, log)
-        task.robots[name] = poses
-        for k, pose in enumerate(poses):
+        kept = list(task.robots.get(name, [])) if args.append else []
+        task.robots[name] = kept + poses
+        for k, pose in enumerate(poses, start=len(kept)):
             d = pose_to_dict(pose)
             print(f"{task.name} {name} pose {k}: xyz {d['xyz']} quat_xyzw {d['quat_xyzw']}")
     if args.write:
