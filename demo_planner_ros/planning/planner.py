@@ -39,7 +39,7 @@ class PlannerParams:
     follow_probability: float = 0.2          # demo_guided: grasp-state growth along the demo (0.2 beat 0.1-0.8)
     # Growth weight of a state whose nodes are all in one tree (others: 1). 0.1 against the thesis's
     # 1.0, 60 s runs, medians: iterations / 1.4 to 9.5 on shelf_2/3 panda, shelf_3 ur5 and tunnel/ur5
-    # with either planner, iiwa shelf_2 demo_guided solved 9 of 9 runs instead of 6.
+    # with either planner; iiwa shelf_2 demo_guided solved 10 of 10 runs instead of 7.
     single_tree_state_weight: float = 0.1
     eta_sample_tree: float = 0.1             # 0.1 beat 0.2 and 0.35 on shelf_2/3 (demo_guided, panda)
     extend_step: float = 0.6
