@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.scene.collision import StateValidityChecker
 from demo_planner_ros.scene.ik import InverseKinematics
+
+if TYPE_CHECKING:
+    from demo_planner_ros.planning.graph import ConstraintGraph
 
 
 @dataclass
@@ -50,7 +54,7 @@ def track(q_from: np.ndarray, target: pin.SE3, ik: InverseKinematics, checker: S
     return path
 
 
-def straight_carry_reach(graph, pick: int, ik: InverseKinematics, rng: np.random.Generator,
+def straight_carry_reach(graph: ConstraintGraph, pick: int, ik: InverseKinematics, rng: np.random.Generator,
                          lift: float = 0.005, step: float = 0.005, attempts: int = 10,
                          resolution: float = 0.01, max_joint_jump: float = 0.15) -> float:
     """Largest share (0..1) of the straight line between a pick's two placements, raised by `lift`,
