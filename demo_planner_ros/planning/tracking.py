@@ -58,33 +58,28 @@ def straight_carry_reach(graph: ConstraintGraph, pick: int, ik: InverseKinematic
                          lift: float = 0.005, step: float = 0.005, attempts: int = 10,
                          resolution: float = 0.01, max_joint_jump: float = 0.15) -> float:
     """Largest share (0..1) of the straight line between a pick's two placements, raised by `lift`,
-    along which the gripper carries the object without collision, over handles, directions (from
-    the grasp or from the release) and `attempts` IK starts per end. 1.0: some handle gets through."""
+    along which the gripper carries the object without collision (tracked in `step` long IK steps),
+    over handles, directions (from the grasp or from the release) and `attempts` IK starts per end.
+    1.0: some handle gets through."""
     scene = graph.scene
     obj = graph.picked_object(pick)
     a = scene.object_pose(scene.stages[pick][obj])
     b = scene.object_pose(scene.stages[pick + 1][obj])
     up = np.array([0.0, 0.0, lift])
-    count = max(2, math.ceil(np.linalg.norm(b.translation - a.translation) / step) + 1)
-    line = [pin.SE3(a.rotation, a.translation * (1 - u) + b.translation * u + up)
-            for u in np.linspace(0.0, 1.0, count)]
+    ends = (pin.SE3(a.rotation, a.translation + up), pin.SE3(a.rotation, b.translation + up))
+    steps = max(1, math.ceil(np.linalg.norm(b.translation - a.translation) / step))
+    params = TrackingParams(translation_step=step, max_steps=steps, max_joint_jump=max_joint_jump)
     best = 0.0
     for state in graph.grasps[pick]:
         checker = graph.checker(state)
         handle = state.grasp.handle.placement
-        for poses in (line, line[::-1]):
+        for start, end in (ends, ends[::-1]):
             for _ in range(attempts):
-                q = ik.solve(poses[0] * handle, rng, restarts=3, accept=checker.is_valid)
+                q = ik.solve(start * handle, rng, restarts=3, accept=checker.is_valid)
                 if q is None:
                     continue
-                done = 0
-                for pose in poses[1:]:
-                    q_next = ik.solve(pose * handle, rng, seed_q=q, restarts=0)
-                    if (q_next is None or np.max(np.abs(q_next - q)) > max_joint_jump
-                            or not checker.segment_valid(q, q_next, resolution)):
-                        break
-                    q, done = q_next, done + 1
-                best = max(best, done / (count - 1))
+                path = track(q, end * handle, ik, checker, rng, resolution, params)
+                best = max(best, len(path) / steps)
                 if best == 1.0:
                     return best
     return best
