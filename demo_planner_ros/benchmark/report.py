@@ -4,7 +4,9 @@ Statistics per cell (task, robot, planner):
 - success rate over all runs;
 - planning time and iterations over all runs (a failed run counts with the time it used, usually the
   limit, so a planner cannot look fast by failing early);
-- path length over the solved runs only (a failed run has none).
+- path length and number of grasps over the solved runs only (a failed run has none);
+- means over the solved runs, as the thesis and the ICRA 2023 paper report them, beside the medians;
+- the unsolved runs by failure class (the planner's message with its numbers taken out).
 Figures (matplotlib, Agg): one PNG per metric with a panel per task, robots on the x axis and planners
 side by side (median bars, whiskers 25th-75th percentile); one PNG per task x robot with bars per
 robot base pose for each planner (the thesis's figures 5.2-5.7); a heat map for a noise sweep.
@@ -39,6 +41,10 @@ def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else math.nan
 
 
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else math.nan
+
+
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else math.nan
 
@@ -59,15 +65,41 @@ class CellStats:
     p25_path_length: float
     p75_path_length: float
     time_per_iteration: float        # total time / total iterations, NaN without iterations
+    mean_time_solved: float          # the paper's statistics: means over solved runs
+    mean_path_length: float
+    median_grasps: float             # solved runs only
+    p25_grasps: float
+    p75_grasps: float
+    mean_grasps: float
     profile_share: dict[str, float] = field(default_factory=dict)   # collision/ik/other share of time
     failures: dict[str, int] = field(default_factory=dict)          # status -> count, non-ok only
+    failure_classes: dict[str, int] = field(default_factory=dict)   # failure_class -> count, unsolved runs
+
+
+def failure_class(record: dict[str, Any]) -> str:
+    """What an unsolved run ran into, as a class shared by runs that failed alike: its status when
+    the run did not answer (timeout, crashed), else its message with numbers and bracketed notes
+    replaced, e.g. "time limit (N s) reached"."""
+    import re
+
+    if record.get("status", "ok") != "ok":
+        return f"run {record['status']}"
+    message = re.sub(r"\[[^\]]*\]", "", str(record.get("message", "")))
+    message = re.sub(r"\d+(\.\d+)?(e-?\d+)?", "N", message)
+    return " ".join(message.split())[:160] or "no message"
 
 
 def cell_stats(records: list[dict[str, Any]]) -> CellStats:
     times = [float(r["planning_time"]) for r in records]
     iters = [float(r["iterations"]) for r in records]
     lengths = [float(r["path_length"]) for r in records if r["success"]]
+    grasps = [float(r.get("num_grasps", 0)) for r in records if r["success"]]
+    solved_times = [float(r["planning_time"]) for r in records if r["success"]]
     solved = sum(bool(r["success"]) for r in records)
+    classes: dict[str, int] = defaultdict(int)
+    for r in records:
+        if not r["success"]:
+            classes[failure_class(r)] += 1
     total_iters = sum(iters)
     profile_totals: dict[str, float] = defaultdict(float)
     for r in records:
@@ -85,7 +117,10 @@ def cell_stats(records: list[dict[str, Any]]) -> CellStats:
         median_iterations=_median(iters), p25_iterations=_pct(iters, 25), p75_iterations=_pct(iters, 75),
         median_path_length=_median(lengths), p25_path_length=_pct(lengths, 25), p75_path_length=_pct(lengths, 75),
         time_per_iteration=sum(times) / total_iters if total_iters > 0 else math.nan,
-        profile_share=share, failures=dict(failures))
+        mean_time_solved=_mean(solved_times), mean_path_length=_mean(lengths),
+        median_grasps=_median(grasps), p25_grasps=_pct(grasps, 25), p75_grasps=_pct(grasps, 75),
+        mean_grasps=_mean(grasps),
+        profile_share=share, failures=dict(failures), failure_classes=dict(classes))
 
 
 def group(records: list[dict[str, Any]], keys: tuple[str, ...]) -> dict[tuple, list[dict[str, Any]]]:
@@ -145,15 +180,23 @@ def markdown_report(records: list[dict[str, Any]], figures: list[str], title: st
     for (task, robot, planner), s in stats.items():
         failures = ", ".join(f"{n} {k}" for k, n in sorted(s.failures.items()))
         rows.append([task, robot, planner, str(s.runs), fmt(100 * s.success_rate, 0, " %"),
-                     fmt(s.median_time), fmt(s.p90_time), fmt(s.median_iterations, 0),
-                     fmt(s.median_path_length), failures or "-"])
+                     fmt(s.median_time), fmt(s.p90_time), fmt(s.mean_time_solved), fmt(s.median_iterations, 0),
+                     fmt(s.median_path_length), fmt(s.mean_path_length), fmt(s.median_grasps, 0),
+                     fmt(s.mean_grasps), failures or "-"])
     parts = [f"# {title}", "",
-             f"{len(records)} runs. Planning time and iterations are over all runs (a failed run counts with the "
-             "time it used); path length over solved runs only. Times in seconds. Iterations of hpp are "
-             "its roadmap's node count (HPP reports no iteration count).", "",
+             f"{len(records)} runs. Median and p90 planning time and iterations are over all runs (a failed run "
+             "counts with the time it used); path length and grasps over solved runs only; the means are over "
+             "solved runs, as the thesis and the paper give them. Times in seconds. Iterations of hpp are its "
+             "roadmap's node count (HPP reports no iteration count).", "",
              markdown_table(["task", "robot", "planner", "runs", "success", "median time", "p90 time",
-                             "median iterations (hpp: roadmap nodes)", "median path length", "not answered"],
+                             "mean time (solved)", "median iterations (hpp: roadmap nodes)", "median path length",
+                             "mean path length", "median grasps", "mean grasps", "not answered"],
                             rows)]
+    failure_rows = [[task, robot, planner, str(n), cls] for (task, robot, planner), s in stats.items()
+                    for cls, n in sorted(s.failure_classes.items(), key=lambda kv: -kv[1])]
+    if failure_rows:
+        parts += ["", "## Unsolved runs by failure class", "",
+                  markdown_table(["task", "robot", "planner", "runs", "failure class"], failure_rows)]
     ratios = hpp_ratios(stats)
     if ratios:
         parts += ["", "## HPP vs ours", "",
@@ -172,7 +215,10 @@ METRICS = {   # name -> (CellStats median field, lower, upper, axis label)
     "planning_time": ("median_time", "p25_time", "p75_time", "planning time [s]"),
     "iterations": ("median_iterations", "p25_iterations", "p75_iterations", "iterations (hpp: roadmap nodes)"),
     "path_length": ("median_path_length", "p25_path_length", "p75_path_length", "path length"),
+    "grasps": ("median_grasps", "p25_grasps", "p75_grasps", "number of grasps"),
 }
+# The thesis's and the ICRA 2023 paper's figure: these metrics, a row each, a panel per task.
+PAPER_METRICS = ("success_rate", "planning_time", "path_length", "grasps")
 
 
 def _pyplot():
@@ -238,7 +284,28 @@ def plot_summary(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)
-    return paths
+    return [plot_paper(stats, out_dir)] + paths
+
+
+def plot_paper(stats: dict[tuple[str, str, str], CellStats], out_dir: Path) -> Path:
+    """The paper's layout in one PNG: a row per metric of PAPER_METRICS, a column per task, robots
+    on x, planners side by side."""
+    plt = _pyplot()
+    tasks = _ordered({k[0] for k in stats})
+    planners = _ordered({k[2] for k in stats}, PLANNER_ORDER)
+    fig, axes = plt.subplots(len(PAPER_METRICS), len(tasks), figsize=(3.4 * len(tasks) + 0.8, 2.6 * 4 + 0.6),
+                             squeeze=False)
+    for row, metric in zip(axes, PAPER_METRICS):
+        for ax, task in zip(row, tasks):
+            robots = _ordered({k[1] for k in stats if k[0] == task}, ("panda", "ur5", "iiwa", "kmr_iiwa"))
+            _bars(ax, robots, planners, lambda r, p, t=task: stats.get((t, r, p)), metric)
+            ax.set_title(task, fontsize=9)
+    fig.suptitle("success rate; planning time, path length, grasps: median, 25-75 %")
+    _legend(fig, axes[0][0])
+    path = out_dir / "paper.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def plot_per_pose(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:

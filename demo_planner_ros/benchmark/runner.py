@@ -59,12 +59,22 @@ class SweepConfig:
     max_time: float = 180.0
     grace: float = 20.0
     params: dict[str, Any] = field(default_factory=dict)
+    # planner -> the seeds it runs (within `seeds`); planners not named run every seed. The thesis's
+    # protocol gives each planner its own number of seeds (demo_guided 10, keypoint 3, hpp 1).
+    planner_seeds: dict[str, list[int]] = field(default_factory=dict)
 
     @classmethod
     def parse(cls, tasks: str, robots: str, planners: str, poses: str, seeds: str, max_time: float,
-              grace: float = 20.0, params: dict[str, Any] | None = None) -> "SweepConfig":
+              grace: float = 20.0, params: dict[str, Any] | None = None,
+              planner_seeds: Iterable[str] = ()) -> "SweepConfig":
+        limits = {}
+        for text in planner_seeds:
+            planner, sep, ids = text.partition("=")
+            if not sep or not planner.strip():
+                raise ValueError(f"--planner-seeds: expected PLANNER=SEEDS (e.g. keypoint=1-3), got {text!r}")
+            limits[planner.strip()] = parse_int_set(ids)
         return cls(parse_list(tasks), parse_list(robots), parse_list(planners), parse_int_set(poses),
-                   parse_int_set(seeds), float(max_time), float(grace), dict(params or {}))
+                   parse_int_set(seeds), float(max_time), float(grace), dict(params or {}), limits)
 
 
 def _known_planners() -> tuple[str, ...]:
@@ -104,7 +114,7 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
 
     notes = notes if notes is not None else []
     known = _known_planners()
-    for planner in config.planners:
+    for planner in list(config.planners) + list(config.planner_seeds):
         if planner not in known:
             raise ValueError(f"unknown planner {planner!r} (planners: {', '.join(known)})")
     specs_by_name = {r: robot_spec(r) for r in config.robots}
@@ -154,6 +164,8 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
                 if pose not in valid:
                     continue
                 for planner in task_planners:
+                    if planner in config.planner_seeds and seed not in config.planner_seeds[planner]:
+                        continue
                     runs.append(RunSpec(task, robot, pose, seed, planner, config.max_time,
                                         dict(config.params), config.grace))
     return runs

@@ -47,7 +47,6 @@ def run(args: argparse.Namespace) -> int:
                         for o in task.objects],
             "sequence": task.sequence,
             "robots": {r: len(p) for r, p in task.robots.items()},
-            "max_snap": result.max_snap,
             "demo_offsets_m": result.demo_offsets,
             "colliding_poses": [{"robot": c.robot, "pose_id": c.pose_id} for c in bad],
             "warnings": result.warnings,
@@ -58,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {o.id} ({o.type}): " + " -> ".join(p.support for p in o.placements))
         print(f"  sequence: {', '.join(task.sequence)}; robots: "
               + ", ".join(f"{r} ({len(p)} poses)" for r, p in task.robots.items()))
-        print(f"  subgoals kept within {result.max_snap * 1000:.4f} mm of the recording")
+        for p in result.placements:
+            where = f"subgoal {p.subgoal}" if p.subgoal is not None else "the demonstration"
+            print(f"  {p.object_id} from {where}: face {p.face} on {p.support}/{p.surface} at "
+                  f"{p.min_height * 1000:.2f}..{p.max_height * 1000:.2f} mm")
         for oid, (first, last) in result.demo_offsets.items():
             print(f"  {oid}: first demo frame {first * 1000:.1f} mm from the start subgoal, "
                   f"last frame {last * 1000:.1f} mm from the goal subgoal")

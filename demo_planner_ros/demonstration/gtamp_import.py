@@ -13,15 +13,23 @@ Pickles are read with a restricted unpickler: only numpy's array/dtype/scalar re
 resolved (old `numpy.core.*` names mapped to numpy 2's `numpy._core.*`); any other global is refused,
 so no code from a recording ever runs and the benchmark's package is not needed.
 
-Refused, with an error naming what and where: unknown object/furniture ids, an object held at the
-first or last frame, two objects held at once, a subgoal count that is not 2 x the grasp runs, a
-subgoal that rests on no support or that snapping would move by more than 0.1 mm, and subgoals that
-break the quasi-static story (a resting object that changes pose with no grasp of it, facts section
-3; objects riding on the robot platform may move together by one planar motion). Objects resting on
-the robot platform (waiter recordings, where the TRAY row stands for the KMR platform) become
-`robot_platform` placements at the start and the goal, where the platform pose is the one of the
-robot's start configuration; at intermediate subgoals the recording does not say where the platform
-was, so such recordings are refused.
+Subgoals are kept exactly as recorded. Two subgoals count as the same pose by the benchmark's own
+SE3 precision (1e-3: resting objects jitter by ~0.03 mm between them), and a placement passes the
+benchmark's test on the contact polygons (-0.1 mm < d < 2 mm), nothing is snapped or moved.
+
+Refused, with an error naming the recording, the object and the subgoal: unknown object/furniture
+ids, an object held at the first or last frame, two objects held at once, a subgoal count that is not
+2 x the grasp runs, a subgoal that rests on no support, and subgoals that break the quasi-static story
+(a resting object that changes pose with no grasp of it, facts section 3).
+
+Recordings whose objects ride on the robot platform (waiter, where the TRAY row stands for the KMR
+platform): start and goal are s0 and s_last exactly (an object on the platform there is placed in the
+platform frame of the robot's start configuration). Their intermediate subgoals break the
+quasi-static story (objects turn over or change board while the robot drives) and the platform pose
+at them is not recorded, so they are not used, with a warning that lists the breaks: the placement
+after a grasp that does not end at the goal is the demonstration's own, segmented relative to the
+TRAY row (carried in the bag as the `robot_platform` pseudo-object) and snapped onto the platform
+surface (`_platform_placements`).
 """
 
 from __future__ import annotations
@@ -40,10 +48,13 @@ import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.geometry import PoseError, pose_distance, se3_from_matrix, xyzquat_from_se3
+from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 DEFAULT_FPS = 30.0
-SNAP_TOLERANCE = 1e-4        # m (and rad): subgoals are clean, snapping may not move them more
-SUBGOAL_TOLERANCE = 1e-6     # m / rad: "unchanged" between two subgoals (they are bit-identical)
+# "Unchanged" between two subgoals: the benchmark's own SE3 precision (its checker's error_identity,
+# facts section 7.4). Resting objects jitter by 0.017-0.030 mm and ~1e-4 rad between subgoals of
+# shelf_1 and shelf_2, so bit-identity refuses both recordings.
+SUBGOAL_PRECISION = 1e-3
 SUPPORTED_FURNITURE = ("table", "shelf", "tunnel")
 SUPPORTED_OBJECTS = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12", "CUBOID_<lx>_<ly>_<lz>",
                      "TRAY_<sx>_<sy>_<sz> (robot platform proxy, dropped)")
@@ -61,6 +72,12 @@ BENCHMARK_INITIAL_Q: dict[str, tuple[float, ...]] = {
     "iiwa": (0, -_PI / 4, 0, -_PI / 2, 0, _PI / 2, _PI / 4, 0, 0),
     "kmr_iiwa": (0.2, 2.2, -_PI, 0, -_PI / 4, 0, -_PI / 2, 0, _PI / 2, _PI / 4, 0, 0),
 }
+# The recordings' hand contacts are the benchmark's curated ones (its grasp count is K / 2), not raw
+# detector output: segmentation takes them as they are. waiter_0 releases for 3 frames between two
+# grasps and for the last 2 frames, which the default debouncing (5 frames) would merge away.
+# The placements are the subgoals (key_poses: task): resting objects that drift in the raw frames
+# (4-6 cm in shelf_1, shelf_2 and waiter_0) are reported, not refused.
+RECORDING_SEGMENTATION = {"min_contact_frames": 1, "min_release_frames": 1, "refuse_resting_motion": False}
 _REQUIRED_KEYS = ("object_ids", "objects_poses", "contacts", "furniture_ids", "furniture_poses",
                   "furniture_params")
 
@@ -370,14 +387,15 @@ def _planar_motion(a: pin.SE3, b: pin.SE3) -> pin.SE3 | None:
     """World motion b * a^-1 if it is a yaw + horizontal translation (a platform drive), else None."""
     d = b * a.inverse()
     tilt = float(np.linalg.norm(d.rotation[:, 2] - (0.0, 0.0, 1.0)))
-    if abs(d.translation[2]) > SUBGOAL_TOLERANCE or tilt > SUBGOAL_TOLERANCE:
+    if abs(d.translation[2]) > SUBGOAL_PRECISION or tilt > SUBGOAL_PRECISION:
         return None
     return d
 
 
-def _same(a: pin.SE3, b: pin.SE3, tol: float = SUBGOAL_TOLERANCE) -> bool:
-    dt, dr = pose_distance(a, b)
-    return dt <= tol and dr <= tol
+def same_pose(a: pin.SE3, b: pin.SE3, precision: float = SUBGOAL_PRECISION) -> bool:
+    """The benchmark's test: a^-1 b is the identity up to `precision` (each translation component
+    and each rotation-matrix entry)."""
+    return bool((a.inverse() * b).isIdentity(precision))
 
 
 def subgoal_breaks(subgoals: list[list[pin.SE3]], names: list[str], picks: list[int],
@@ -390,7 +408,7 @@ def subgoal_breaks(subgoals: list[list[pin.SE3]], names: list[str], picks: list[
     k_count = len(subgoals[0])
     for k in range(k_count - 1):
         j, during_grasp = divmod(k, 2)
-        moved = [o for o in range(len(names)) if not _same(subgoals[o][k], subgoals[o][k + 1])]
+        moved = [o for o in range(len(names)) if not same_pose(subgoals[o][k], subgoals[o][k + 1])]
         if during_grasp == 0:
             wrong = [o for o in moved if o != picks[j]]
             for o in wrong:
@@ -404,7 +422,7 @@ def subgoal_breaks(subgoals: list[list[pin.SE3]], names: list[str], picks: list[
         reference = next((d for d in motions.values() if d is not None), None)
         for o in moved:
             d = motions[o]
-            if d is not None and reference is not None and _same(d, reference):
+            if d is not None and reference is not None and same_pose(d, reference):
                 continue  # rides on the platform with the others
             dt, dr = pose_distance(subgoals[o][k], subgoals[o][k + 1])
             why = ("not by the platform's planar motion" if platform else "no grasp in between")
@@ -417,14 +435,12 @@ def subgoal_breaks(subgoals: list[list[pin.SE3]], names: list[str], picks: list[
 @dataclass
 class PlacementInfo:
     object_id: str
-    subgoal: int
+    subgoal: int | None         # subgoal index, or None for a placement taken from the demonstration
     support: str
     surface: str
     face: int
     min_height: float           # m, contact-face vertex heights above the support plane
     max_height: float
-    snap_translation: float     # m, how far snapping moved the subgoal
-    snap_rotation: float        # rad
 
 
 @dataclass
@@ -450,10 +466,6 @@ class ImportResult:
     yaml_path: Path | None = None
     bag_path: Path | None = None
 
-    @property
-    def max_snap(self) -> float:
-        return max((max(p.snap_translation, p.snap_rotation) for p in self.placements), default=0.0)
-
 
 def _platform_pose(robots: Mapping[str, Sequence[pin.SE3]]) -> pin.SE3 | None:
     """World pose of the robot platform link at the robot's start q (first robot that has one)."""
@@ -470,8 +482,57 @@ def _platform_pose(robots: Mapping[str, Sequence[pin.SE3]]) -> pin.SE3 | None:
     return None
 
 
-def _demonstration(recording: GtampRecording, names: list[str], task_name: str) -> Demonstration:
+def tray_calibration(recording: GtampRecording, runs: Sequence[GraspRun], types: Sequence[ObjectType],
+                     settle_frames: int = 3) -> pin.SE3 | None:
+    """Pose of the robot platform link in the TRAY row's frame, estimated from the recording.
+
+    The TRAY row stands for the platform, but its frame is not the platform link's: in waiter_0 the
+    objects it carries sit ~7 cm higher relative to it than the platform surface allows, and ~0.2 m
+    off the surface's centre. Rule: keep the row's orientation, and translate it so that the
+    objects it carries (median position of each over its rest on it, between its first and second
+    grasp, settle frames left out) are centred on the platform surface (the centre of their bounding
+    box on the surface's centre), with their lowest contact point DEFAULT_GAP above it (median over
+    those frames). None when no object rests between two of its grasps (nothing rides on it)."""
+    from demo_planner_ros.scene.objects import DEFAULT_GAP
+
+    surface = _platform_surface()
+    polygon = np.concatenate(surface.polygons)
+    centre, top = polygon.mean(axis=0), float(polygon[:, 2].max())
+    tray = recording.objects_poses[recording.tray_rows[0]]
     rows = recording.object_rows
+    positions, lifts = [], []
+    for o, row in enumerate(rows):
+        own = [r for r in runs if r.row == row]
+        if len(own) < 2:
+            continue
+        corners = np.concatenate(types[o].contact.polygons)  # object frame
+        xy = []
+        for f in range(own[0].last + 1 + settle_frames, own[1].first - settle_frames):
+            rel = np.linalg.inv(tray[f]) @ recording.objects_poses[row, f]
+            if not np.all(np.isfinite(rel)):
+                continue
+            xy.append(rel[:2, 3])
+            lifts.append(top + DEFAULT_GAP - float((corners @ rel[:3, :3].T + rel[:3, 3])[:, 2].min()))
+        if xy:
+            positions.append(np.median(xy, axis=0))
+    if not positions:
+        return None
+    positions = np.array(positions)
+    middle = (positions.min(axis=0) + positions.max(axis=0)) / 2
+    shift = np.array([*(centre[:2] - middle), np.median(lifts)])
+    return pin.SE3(np.eye(3), -shift)
+
+
+def _demonstration(recording: GtampRecording, names: list[str], task_name: str,
+                   platform_in_tray: pin.SE3 | None = None) -> Demonstration:
+    """The raw frames as a Demonstration. With `platform_in_tray`, the first TRAY row becomes the
+    `robot_platform` pseudo-object (tray pose * platform_in_tray, the platform link's pose), so
+    segmentation sees the objects ride on it."""
+    from demo_planner_ros.scene.task import ROBOT_PLATFORM
+
+    tray = recording.tray_rows[:1] if platform_in_tray is not None else []
+    rows = recording.object_rows + tray
+    ids = names + [ROBOT_PLATFORM] * len(tray)
     t = recording.num_frames
     poses = np.full((len(rows), t, 7), np.nan)
     for o, i in enumerate(rows):
@@ -480,24 +541,97 @@ def _demonstration(recording: GtampRecording, names: list[str], task_name: str) 
             if not np.all(np.isfinite(m)):
                 continue  # a lost frame stays NaN (segmentation drops it)
             try:
-                poses[o, f] = xyzquat_from_se3(se3_from_matrix(m))
+                pose = se3_from_matrix(m)
             except PoseError as exc:
                 raise GtampImportError(
                     f"{recording.source}: {recording.object_ids[i]} frame {f}: {exc}") from None
+            poses[o, f] = xyzquat_from_se3(pose * platform_in_tray if i in tray else pose)
     times = recording.times if recording.times is not None else np.arange(t) / DEFAULT_FPS
-    return Demonstration(names, times, poses, recording.contacts[rows],
+    return Demonstration(ids, times, poses, recording.contacts[rows],
                          metadata={"task": task_name, "source": "guided_tamp_benchmark",
                                    "gtamp_recording": Path(recording.source).name,
                                    "gtamp_object_ids": ",".join(recording.object_ids[i] for i in rows)})
 
 
+def _placed_match(obj: ObjectType, pose: pin.SE3, supports: Mapping[str, Sequence[ContactSurface]]):
+    """(the first support match that passes the benchmark's placement test or None, the best match)."""
+    from demo_planner_ros.scene.objects import find_supports
+
+    matches = find_supports(obj, pose, supports) if supports else []
+    placed = next((m for m in matches if m.placed), None)
+    return placed, (matches[0] if matches else None)
+
+
+def _platform_placements(recording: GtampRecording, demo: Demonstration, names: list[str],
+                         types: list[ObjectType], runs: Sequence[GraspRun], picks: list[int],
+                         furniture_supports: Mapping[str, Sequence[ContactSurface]], warnings: list[str]
+                         ) -> dict[tuple[int, int], tuple[Placement, PlacementInfo]]:
+    """Placements after the grasps that do not end at the goal, in a recording whose objects ride
+    on the robot platform (waiter).
+
+    Rule: such a recording's intermediate subgoals are not used (they break the quasi-static story,
+    facts section 3, and the platform pose at them is not recorded). The placement after grasp j
+    is the demonstration's own: the object's poses over its rest span after the release, relative
+    to the TRAY row (the platform) when it rides on it, robust-averaged and snapped onto the
+    platform surface (or onto a furniture surface, when it rests there) by the segmentation.
+    Returns (object, grasp index) -> (placement, info)."""
+    from demo_planner_ros.demonstration.segmentation import DemonstrationError, segment
+    from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, segmentation_params
+
+    supports = [ContactSurface(f"{sid}/{s.name}", s.polygons)
+                for sid, surfaces in furniture_supports.items() for s in surfaces]
+    try:
+        # Only the rests on the platform are used; the world-frame rests (on the table, the shelf)
+        # are the subgoals' business, so they are left unsnapped (the raw frames lie up to 5 cm off
+        # the table at the start and ~0.35 m off the shelf at the end, facts section 3).
+        seg = segment(demo, dict(zip(names, types)), supports, segmentation_params(RECORDING_SEGMENTATION),
+                      snap=lambda oid, pose: (pose, "world/unsnapped"))
+    except DemonstrationError as exc:
+        raise GtampImportError(f"{recording.source}: the placements between the grasps come from the "
+                               f"demonstration, which cannot be segmented: {exc}") from None
+    seg_picks = [g.object_id for g in seg.grasps]
+    if seg_picks != [names[o] for o in picks]:
+        raise GtampImportError(f"{recording.source}: segmentation finds the grasps {seg_picks}, the "
+                               f"contacts give {[names[o] for o in picks]}")
+    last_grasp = {o: j for j, o in enumerate(picks)}
+    warnings.extend(f"demonstration: {w}" for w in seg.warnings)
+    out = {}
+    for j, o in enumerate(picks):
+        if last_grasp[o] == j:
+            continue  # ends at the goal subgoal
+        stage = seg.placements[j + 1]
+        oid = names[o]
+        support = stage.supports[oid].split("/", 1)[0]
+        pose = stage.poses[oid]
+        on_platform = stage.relative_to.get(oid) == ROBOT_PLATFORM
+        surfaces = {ROBOT_PLATFORM: [_platform_surface()]} if on_platform else furniture_supports
+        placed, _ = _placed_match(types[o], pose, surfaces)
+        if placed is None:
+            p = pose.translation
+            raise GtampImportError(
+                f"{recording.source}: {oid} after grasp {j} (frames {runs[j].last + 1}..): its subgoal is "
+                f"not used (see the warnings) and the demonstration shows it resting at ({p[0]:.3f}, "
+                f"{p[1]:.3f}, {p[2]:.3f}) in the world, neither on the platform (TRAY row) nor on a support")
+        out[(o, j)] = (Placement(support, pose),
+                       PlacementInfo(oid, None, support, placed.surface_name, placed.face_index,
+                                     placed.min_height, placed.max_height))
+    return out
+
+
+def _platform_surface() -> ContactSurface:
+    """The platform surface (in its link frame) of the robot kind that has one."""
+    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+
+    return next(robot_spec(r).platform_surface for r in ROBOT_NAMES
+                if robot_spec(r).platform_surface is not None)
+
+
 def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pin.SE3]], name: str,
                      description: str | None = None) -> ImportResult:
     """Task + Demonstration of a recording; `robots` maps robot names (benchmark or ours) to base poses."""
-    from demo_planner_ros.scene.objects import find_supports, object_type, snap_details
+    from demo_planner_ros.scene.objects import object_type
     from demo_planner_ros.scene.robots import robot_spec
     from demo_planner_ros.scene.task import ROBOT_PLATFORM, ObjectSpec, Placement, Task
-    from demo_planner_ros.scene.types import ContactSurface
 
     src = recording.source
     if not robots:
@@ -535,56 +669,64 @@ def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pi
                 raise GtampImportError(str(exc)) from None
         subgoals.append(row)
     has_platform = bool(recording.tray_rows)
+    # Objects ride on the platform between grasps: the intermediate placements come from the frames.
+    platform_in_tray = tray_calibration(recording, runs, types) if has_platform else None
+    warnings = []
     breaks = subgoal_breaks(subgoals, names, picks, has_platform)
-    if breaks:
+    if breaks and platform_in_tray is None:
         raise GtampImportError(f"{src}: inconsistent subgoals (facts: a resting object may only move when "
-                               f"grasped): " + "; ".join(breaks))
+                               f"grasped, up to the benchmark's precision {SUBGOAL_PRECISION:g}): "
+                               + "; ".join(breaks))
+    if breaks:
+        warnings.append(f"intermediate subgoals not used (start and goal are s0 and s{k_count - 1}; the "
+                        "placements between come from the demonstration relative to the platform): "
+                        + "; ".join(breaks))
 
-    # Supports: furniture everywhere; the robot platform where its pose is known (start q).
+    # Supports: furniture everywhere; the robot platform at the start and the goal, where its pose
+    # is the one of the robot's start configuration.
     furniture_supports: dict[str, list[ContactSurface]] = {
         p.name: list(p.surfaces) for p in pieces if p.surfaces}
     platform_pose = _platform_pose(our_robots) if has_platform else None
     end_supports = dict(furniture_supports)
     if platform_pose is not None:
-        spec = next(robot_spec(r) for r in our_robots if robot_spec(r).platform_surface is not None)
-        end_supports[ROBOT_PLATFORM] = [spec.platform_surface.in_frame(platform_pose)]
+        end_supports[ROBOT_PLATFORM] = [_platform_surface().in_frame(platform_pose)]
 
+    demo = _demonstration(recording, names, name, platform_in_tray)
+    from_demo = (_platform_placements(recording, demo, names, types, runs, picks, furniture_supports, warnings)
+                 if platform_in_tray is not None else {})
+
+    # Per object: s0, then the subgoal right after each of its grasps (s_{2j+1}); the last one is
+    # s_{K-1}. Subgoals are kept exactly; each must pass the benchmark's placement test.
     placements: dict[int, list[Placement]] = {o: [] for o in range(len(names))}
     infos: list[PlacementInfo] = []
     problems: list[str] = []
-    # Per object: s0, then the subgoal right after each of its grasps; the last one is s_{K-1}.
-    wanted = [(o, 0) for o in range(len(names))] + [(picks[j], 2 * j + 1) for j in range(len(runs))]
-    for o, k in sorted(wanted, key=lambda ok: (ok[0], ok[1])):
+    wanted = [(o, 0, None) for o in range(len(names))] + [(picks[j], 2 * j + 1, j) for j in range(len(runs))]
+    for o, k, grasp in sorted(wanted, key=lambda w: (w[0], w[1])):
+        if (o, grasp) in from_demo:
+            placement, info = from_demo[(o, grasp)]
+            placements[o].append(placement)
+            infos.append(info)
+            continue
+        if platform_in_tray is not None and k not in (0, k_count - 1):
+            k = k_count - 1  # the object's last grasp ends at the goal (see _platform_placements)
         pose = subgoals[o][k]
         at_end = k in (0, k_count - 1)
         supports = end_supports if at_end else furniture_supports
-        result = snap_details(types[o], pose, supports, keep_placed=True) if supports else None
-        if result is None:
-            best = find_supports(types[o], pose, supports) if supports else []
-            detail = (f"nearest: face {best[0].face_index} on {best[0].support} at "
-                      f"{best[0].min_height * 1000:.2f}..{best[0].max_height * 1000:.2f} mm"
-                      if best else "no contact face lies over any support surface")
-            if has_platform and not at_end:
-                detail += ("; with a TRAY row it presumably rests on the robot platform, whose pose at an "
-                           "intermediate subgoal the recording does not give (waiter-style recordings that "
-                           "carry objects on the robot are not supported)")
-            elif has_platform and platform_pose is None:
+        placed, best = _placed_match(types[o], pose, supports)
+        if placed is None:
+            detail = (f"nearest: face {best.face_index} on {best.support} at "
+                      f"{best.min_height * 1000:.2f}..{best.max_height * 1000:.2f} mm, the benchmark's band is "
+                      "-0.1..2 mm" if best else "no contact face lies over any support surface")
+            if has_platform and platform_pose is None:
                 detail += "; objects on the robot platform need a robot with a platform (kmr_iiwa)"
             problems.append(f"{names[o]} at subgoal {k} rests on no support ({detail})")
             continue
-        dt, dr = pose_distance(pose, result.pose)
-        if max(dt, dr) > SNAP_TOLERANCE:
-            problems.append(f"{names[o]} at subgoal {k}: snapping onto {result.match.support} moves it by "
-                            f"{dt * 1000:.3f} mm / {dr:.5f} rad (more than {SNAP_TOLERANCE * 1000:.1f} mm); "
-                            "the subgoal is not resting on the geometry")
-            continue
-        m = result.match
-        local = result.pose
-        if m.support == ROBOT_PLATFORM:
-            local = platform_pose.inverse() * result.pose
-        placements[o].append(Placement(m.support, local))
-        infos.append(PlacementInfo(names[o], k, m.support, m.surface_name, m.face_index, m.min_height,
-                                   m.max_height, dt, dr))
+        local = pose
+        if placed.support == ROBOT_PLATFORM:
+            local = platform_pose.inverse() * pose
+        placements[o].append(Placement(placed.support, local))
+        infos.append(PlacementInfo(names[o], k, placed.support, placed.surface_name, placed.face_index,
+                                   placed.min_height, placed.max_height))
     if problems:
         raise GtampImportError(f"{src}: " + "; ".join(problems))
     on_platform = any(p.support == ROBOT_PLATFORM for ps in placements.values() for p in ps)
@@ -594,11 +736,11 @@ def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pi
             raise GtampImportError(f"{src}: objects rest on the robot platform; robot(s) "
                                    f"{', '.join(without)} have none (use kmr_iiwa poses only)")
 
-    warnings = []
-    if recording.tray_rows:
-        warnings.append(f"dropped tray row(s) {[recording.object_ids[i] for i in recording.tray_rows]} "
-                        "(the robot platform proxy)")
-    demo = _demonstration(recording, names, name)
+    if platform_in_tray is not None:
+        t = platform_in_tray.translation
+        warnings.append(f"tray row(s) {[recording.object_ids[i] for i in recording.tray_rows]} are the robot "
+                        f"platform proxy: the bag carries the first as '{ROBOT_PLATFORM}', moved by "
+                        f"({t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}) m in its frame onto the platform surface")
     offsets = {}
     for o, oid in enumerate(names):
         first, last = demo.poses[o, 0, :3], demo.poses[o, -1, :3]
@@ -619,6 +761,7 @@ def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pi
         # The subgoals are exact and the benchmark's checker compares against them: plan between
         # them, the recording gives the in-hand motion only.
         key_poses="task",
+        segmentation=dict(RECORDING_SEGMENTATION),
     )
     return ImportResult(task, demo, infos, offsets, warnings)
 
@@ -638,8 +781,10 @@ def check_start_goal(task: Any) -> list[PoseCheck]:
 
 
 def import_gtamp(demo_path: str | Path, robot_pose_files: Mapping[str, str | Path], name: str,
-                 out_dir: str | Path, description: str | None = None, check: bool = True) -> ImportResult:
-    """Import a recording and write out_dir/name.yaml + out_dir/name.mcap (bag referenced relatively).
+                 out_dir: str | Path, description: str | None = None, check: bool = True,
+                 bag_dir: str | Path | None = None) -> ImportResult:
+    """Import a recording and write out_dir/name.yaml + (bag_dir or out_dir)/name.mcap (the bag
+    referenced relatively).
 
     The YAML is read back with `load_task` (the returned task is the loaded one) and, with `check`,
     every robot base pose's start and goal state is collision-checked (`pose_checks`; colliding
@@ -655,7 +800,7 @@ def import_gtamp(demo_path: str | Path, robot_pose_files: Mapping[str, str | Pat
         raise GtampImportError("a robot is given twice (kuka_iiwa and iiwa are the same robot)")
     result = import_recording(recording, robots, name, description)
     out = Path(out_dir)
-    yaml_path, bag_path = out / f"{name}.yaml", out / f"{name}.mcap"
+    yaml_path, bag_path = out / f"{name}.yaml", Path(bag_dir or out) / f"{name}.mcap"
     write_demonstration_bag(bag_path, result.demonstration, task=name)
     result.task.demonstration = bag_path.resolve()
     save_task(result.task, yaml_path)

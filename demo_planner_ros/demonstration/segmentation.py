@@ -19,7 +19,7 @@ object that moves relative to every support it could rest on is refused as befor
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +46,12 @@ class SegmentationParams:
     settle_frames: int = 3  # frames next to a grasp event left out of resting-pose estimates
     outlier_mad_k: float = 3.0  # rest frames farther than median + k * sigma(MAD) are outliers
     max_rest_motion: float = 0.03  # m; a resting object moving more breaks the quasi-static assumption
+    # False: a resting object that moves more than max_rest_motion is a warning, not an error, and
+    # its pose is estimated in the frame (world or moving support) where it moves least. For tasks
+    # whose placements are fixed by the task (key_poses: task), where the frames only give the pick
+    # order and the in-hand motion: real estimator output makes resting objects drift by 4-6 cm
+    # (the GuidedTAMPBenchmark recordings shelf_1, shelf_2, waiter_0).
+    refuse_resting_motion: bool = True
     motion_window: int = 9  # frames in the running median used to detect a resting object's move
     support_distance: float = 0.03  # m; farthest support plane considered under an object
     gap: float = 0.001  # m; snapped height of the lowest contact-face vertex above its support
@@ -398,27 +404,44 @@ def _grasp_intervals(ids: Sequence[str], grasped: np.ndarray, times: np.ndarray,
     return intervals
 
 
-def _rest_motion(frames: np.ndarray, translations: np.ndarray, window: int) -> tuple[float, int, int]:
-    """Largest distance between two running medians (`window` frames) of a resting object's
-    positions, and the frames (window centres) where it is seen."""
+class _RestMotion(NamedTuple):
+    """How a resting object's running-median position (over `window` frames) moves in a rest span.
+
+    excursion: the largest distance between two of the medians, seen at frame_a and frame_b;
+    displacement: between the first and the last median, i.e. where the rest ends against where it
+    began. An estimator error makes an excursion that comes back; a real move displaces."""
+
+    excursion: float
+    frame_a: int
+    frame_b: int
+    displacement: float
+
+
+def _rest_motion(frames: np.ndarray, translations: np.ndarray, window: int) -> _RestMotion:
     window = min(window, len(frames))
     if window < 1:
-        return 0.0, -1, -1
+        return _RestMotion(0.0, -1, -1, 0.0)
     views = np.lib.stride_tricks.sliding_window_view(translations, window, axis=0)  # (m, 3, w)
     medians = np.median(views, axis=2)
     dist = np.linalg.norm(medians[:, None, :] - medians[None, :, :], axis=2)
     a, b = sorted(int(v) for v in np.unravel_index(int(np.argmax(dist)), dist.shape))
-    return float(dist[a, b]), int(frames[a + window // 2]), int(frames[b + window // 2])
+    return _RestMotion(float(dist[a, b]), int(frames[a + window // 2]), int(frames[b + window // 2]),
+                       float(dist[0, -1]))
 
 
-def _moves_error(oid: str, motion: tuple[float, int, int], times: np.ndarray, span: tuple[int, int],
-                 support: str | None = None) -> DemonstrationError:
-    dist, fa, fb = motion
+def _motion_text(oid: str, motion: _RestMotion, times: np.ndarray, span: tuple[int, int],
+                 support: str | None = None) -> str:
     relative = f" relative to its moving support '{support}'" if support else ""
-    return DemonstrationError(
-        f"object '{oid}' moves {100 * dist:.1f} cm{relative} between {_frame_name(fa, times)} and "
-        f"{_frame_name(fb, times)} while no grasp of it is detected (at rest in frames "
-        f"{span[0]}-{span[1]}); quasi-static planning needs every move to happen in the hand")
+    return (f"object '{oid}' moves {100 * motion.excursion:.1f} cm{relative} between "
+            f"{_frame_name(motion.frame_a, times)} and {_frame_name(motion.frame_b, times)} (and ends "
+            f"{100 * motion.displacement:.1f} cm from where it began) while no grasp of it is detected (at "
+            f"rest in frames {span[0]}-{span[1]})")
+
+
+def _moves_error(oid: str, motion: _RestMotion, times: np.ndarray, span: tuple[int, int],
+                 support: str | None = None) -> DemonstrationError:
+    return DemonstrationError(f"{_motion_text(oid, motion, times, span, support)}; quasi-static planning "
+                              "needs every move to happen in the hand")
 
 
 @dataclass(frozen=True)
@@ -531,7 +554,7 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                                 f"{params.settle_frames} settling frame(s); all its frames are used")
                 settled = frames
             rest[oid].append(_resting_pose(oid, row, settled, span, poses, moving, snap, object_types[oid],
-                                           supports, reach[oid], times, params))
+                                           supports, reach[oid], times, params, warnings))
 
     grasps: list[GraspInterval] = []
     placements: list[PlacementStage] = []
@@ -589,20 +612,25 @@ def _moving_supports(demo: Demonstration, surfaces: Mapping[str, ContactSurface]
 def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int], poses: np.ndarray,
                   moving: Sequence[_MovingSupport], snap: Snapper, object_type: ObjectType,
                   supports: Sequence[ContactSurface], reach: float, times: np.ndarray,
-                  params: SegmentationParams) -> tuple[pin.SE3, str, str | None]:
+                  params: SegmentationParams, warnings: list[str]) -> tuple[pin.SE3, str, str | None]:
     """(snapped pose, support name, moving support id or None) of one rest span.
 
     The world frame and the frame of each moving support the object stands on (origin within its
     polygon, in at least half the frames) are the candidates; an object at rest is still in one of
-    them. If several fit (a support that does not move during the span), the snap that corrects
-    the estimate least wins."""
+    them: the position ends the rest within max_rest_motion of where it began (an excursion that
+    comes back is estimator noise: a warning). If several fit (a support that does not move during
+    the span), the snap that corrects the estimate least wins."""
     world_t = poses[row, settled, :3]
     world_r = quats_to_matrices(poses[row, settled, 3:])
     options: list[tuple[str | None, np.ndarray, np.ndarray]] = []  # (frame, translations, rotations)
     world_motion = _rest_motion(settled, world_t, params.motion_window)
-    if world_motion[0] <= params.max_rest_motion:
+    moved: list[tuple[str | None, _RestMotion, np.ndarray, np.ndarray]] = []  # frames where it does not rest
+    excursions: dict[str | None, _RestMotion] = {}
+    if world_motion.displacement <= params.max_rest_motion:
         options.append((None, world_t, world_r))
-    riding: list[tuple[_MovingSupport, tuple[float, int, int]]] = []
+        excursions[None] = world_motion
+    else:
+        moved.append((None, world_motion, world_t, world_r))
     for m in moving:
         keep = m.valid[settled]
         frames, r_m = settled[keep], m.rotations[settled[keep]]
@@ -615,15 +643,18 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
         if inside.sum() < max(3, 0.5 * settled.size):
             continue
         motion = _rest_motion(frames[inside], rel_t[inside], params.support_motion_window)
-        if motion[0] <= params.max_rest_motion:
+        if motion.displacement <= params.max_rest_motion:
             options.append((m.id, rel_t[inside], rel_r[inside]))
+            excursions[m.id] = motion
         else:
-            riding.append((m, motion))
+            moved.append((m.id, motion, rel_t[inside], rel_r[inside]))
     if not options:
-        if riding:
-            m, motion = min(riding, key=lambda c: c[1][0])
-            raise _moves_error(oid, motion, times, span, m.id)
-        raise _moves_error(oid, world_motion, times, span)
+        # The frame it moves least in: a moving support it rides on before the world.
+        frame, motion, t, r = min(moved, key=lambda c: (c[1].displacement, c[0] is None))
+        if params.refuse_resting_motion:
+            raise _moves_error(oid, motion, times, span, frame)
+        warnings.append(f"{_motion_text(oid, motion, times, span, frame)}: kept, the task fixes the placements")
+        options.append((frame, t, r))
 
     results = []
     for frame, t, r in options:
@@ -644,4 +675,8 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
         raise DemonstrationError(f"object '{oid}' resting in frames {span[0]}-{span[1]} " + "; or ".join(reasons))
     frame, estimate, (pose, name) = min(
         fits, key=lambda r: float(np.linalg.norm(r[2][0].translation - r[1].translation)))
+    motion = excursions.get(frame)
+    if motion is not None and motion.excursion > params.max_rest_motion:
+        warnings.append(f"{_motion_text(oid, motion, times, span, frame)}: an estimator excursion, the "
+                        "resting pose is the robust average")
     return pose, name, frame

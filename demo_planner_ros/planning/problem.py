@@ -12,7 +12,7 @@ from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import Segmentation, SegmentationParams, segment
 from demo_planner_ros.scene.scene import Scene
-from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, TaskError
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, TaskError, segmentation_params
 from demo_planner_ros.scene.types import ContactSurface
 
 
@@ -75,16 +75,17 @@ def build_problem(scene: Scene, demonstration: Demonstration | None,
     supports = support_surfaces_for_segmentation(scene)
     if moving:  # the platform's pose comes from its row, not from the start configuration
         supports = [s for s in supports if not s.name.startswith(f"{ROBOT_PLATFORM}/")]
+    params = params or segmentation_params(scene.task.segmentation)
     if scene.task.key_poses == "task":
         # Placements are the task's; the demonstration gives the pick order and the in-hand motion.
-        segmentation = segment(demonstration, scene.object_types, supports, params or SegmentationParams(),
+        segmentation = segment(demonstration, scene.object_types, supports, params,
                                snap=lambda oid, pose: (pose, "task"), moving_supports=moving)
         picks = [g.object_id for g in segmentation.grasps]
         if picks != list(scene.task.sequence):
             raise TaskError(f"demonstration picks {picks} but task {scene.task.name} expects {scene.task.sequence}")
         return DemonstrationProblem(scene, segmentation, [g.in_hand_poses for g in segmentation.grasps], picks,
                                     list(segmentation.warnings))
-    segmentation = segment(demonstration, scene.object_types, supports, params or SegmentationParams(),
+    segmentation = segment(demonstration, scene.object_types, supports, params,
                            moving_supports=moving)
     stages = []
     for k, stage in enumerate(segmentation.placements):

@@ -106,6 +106,9 @@ class Task:
     # The carries go through passages only a straight slide between the two placements gets through
     # (the tunnel): a base pose qualifies only if the gripper can carry the object along that line.
     straight_carries: bool = False
+    # Overrides of demonstration.segmentation.SegmentationParams for this task's demonstrations, e.g.
+    # an imported benchmark recording whose hand contacts are curated (no debouncing).
+    segmentation: dict[str, float] = field(default_factory=dict)
 
     @property
     def object_ids(self) -> list[str]:
@@ -156,6 +159,8 @@ class Task:
             out["key_poses"] = self.key_poses
         if self.straight_carries:
             out["straight_carries"] = True
+        if self.segmentation:
+            out["segmentation"] = dict(self.segmentation)
         out["furniture"] = [
             {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
@@ -304,6 +309,11 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     if key_poses not in KEY_POSE_SOURCES:
         raise TaskError(f"key_poses: {key_poses!r} is not one of {', '.join(KEY_POSE_SOURCES)}")
 
+    segmentation = data.get("segmentation") or {}
+    if not isinstance(segmentation, dict):
+        raise TaskError(f"segmentation: expected a mapping of segmentation parameters, got {segmentation!r}")
+    segmentation_params(segmentation)  # refuses unknown names and bad values now, not at plan time
+
     demonstration = None
     if data.get("demonstration"):
         demonstration = Path(str(data["demonstration"]))
@@ -312,7 +322,24 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     return Task(name=name, description=description, furniture=furniture, objects=objects,
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
                 demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
-                key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)))
+                key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)),
+                segmentation=dict(segmentation))
+
+
+def segmentation_params(overrides: dict[str, Any]):
+    """SegmentationParams with a task's overrides (TaskError naming a bad one)."""
+    from dataclasses import fields
+
+    from demo_planner_ros.demonstration.segmentation import SegmentationParams
+
+    known = {f.name for f in fields(SegmentationParams)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TaskError(f"segmentation: unknown parameter(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    try:
+        return SegmentationParams(**overrides)
+    except (TypeError, ValueError) as exc:
+        raise TaskError(f"segmentation: {exc}") from None
 
 
 def bundled_task_names() -> list[str]:

@@ -56,20 +56,33 @@ def test_cell_stats_numbers():
     ours = cell_stats([r for r in recs if r["planner"] == "demo_guided"])
     assert math.isclose(ours.median_time, 1.25) and ours.median_iterations == 25
     assert math.isclose(ours.profile_share["collision"], 0.5)
+    assert hpp.mean_time_solved == 4.0 and hpp.failure_classes == {"time limit": 4}
+
+
+def test_failure_classes_drop_numbers_and_notes():
+    from demo_planner_ros.benchmark.report import failure_class
+
+    a = _record("t", "panda", 0, 1, "hpp", False, 59.2, 0, 0, message="HPP: time out (59.2178s) reached [hpp; x]")
+    b = _record("t", "panda", 0, 2, "hpp", False, 58.9, 0, 0, message="HPP: time out (58.9579s) reached [hpp; y]")
+    assert failure_class(a) == failure_class(b) == "HPP: time out (Ns) reached"
+    assert failure_class({**a, "status": "timeout"}) == "run timeout"
 
 
 def test_report_renders_figures_and_markdown(tmp_path):
     _write(tmp_path / "results.jsonl", _sweep_records())
     out = tmp_path / "figs"
     assert cli.main(["report", str(tmp_path), "--out", str(out)]) == 0
-    for name in ("success_rate", "planning_time", "iterations", "path_length", "poses_shelf_1_panda",
-                 "poses_tunnel_ur5"):
+    for name in ("paper", "success_rate", "planning_time", "iterations", "path_length", "grasps",
+                 "poses_shelf_1_panda", "poses_tunnel_ur5"):
         png = out / f"{name}.png"
         assert png.read_bytes()[:8] == PNG_MAGIC and png.stat().st_size > 5000, name
     md = (out / "report.md").read_text()
-    # Cell rows: runs, success, median and p90 time, median iterations, median path length.
-    assert "| shelf_1 | panda | demo_guided | 8 | 100 % | 1.25 | 1.40 | 25 | 7.50 |" in md
-    assert "| tunnel | ur5 | hpp | 8 | 50 % | 7.00 | 10.00 | 100 | 12.00 |" in md
+    # Cell rows: runs, success, median and p90 time, mean time over solved runs, median iterations,
+    # median and mean path length, median and mean grasps.
+    assert "| shelf_1 | panda | demo_guided | 8 | 100 % | 1.25 | 1.40 | 1.25 | 25 | 7.50 | 7.50 | 1 | 1.00 |" in md
+    assert "| tunnel | ur5 | hpp | 8 | 50 % | 7.00 | 10.00 | 4.00 | 100 | 12.00 | 12.00 | 1 | 1.00 |" in md
+    # Unsolved runs by class: hpp fails seeds 3 and 4 on both poses.
+    assert "| tunnel | ur5 | hpp | 4 | time limit |" in md
     # Ratios vs HPP: keypoint success 0.75 / 0.5, median time 7.0 / 2.0.
     assert "| shelf_1 | panda | keypoint | 1.50 | 3.50 |" in md
     assert "| shelf_1 | panda | demo_guided | 2.00 | 5.60 |" in md

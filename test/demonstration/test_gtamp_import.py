@@ -176,7 +176,8 @@ def test_shelf_recording_imports_as_a_task_and_bag(tmp_path: Path, shelf_files) 
     assert task.sequence == ["cracker_box"]
     for p, m in zip(obj.placements, data["subgoal_objects_poses"][0]):
         assert np.allclose(p.pose.homogeneous, m, atol=2e-9)
-    assert result.max_snap <= 1e-4
+    assert [(p.subgoal, p.support) for p in result.placements] == [(0, "table"), (1, "shelf")]
+    assert all(-1e-4 < p.min_height <= p.max_height < 2e-3 for p in result.placements)
     assert [p.min_height for p in result.placements] == pytest.approx([GAP, GAP], abs=1e-8)
 
     # Robots: base poses in id order, the benchmark's start q (fingers closed).
@@ -265,9 +266,9 @@ def test_object_held_at_the_end_is_refused() -> None:
 def test_subgoal_off_its_support_is_refused() -> None:
     data = shelf_recording()
     data["subgoal_objects_poses"][0, 1, 2, 3] += 0.004  # 5.1 mm above the shelf top
-    # Snapping would put it back 1 mm up: a 4.1 mm move, beyond the 0.1 mm a clean subgoal allows.
-    with pytest.raises(GtampImportError, match=r"cracker_box at subgoal 1: snapping onto shelf moves it "
-                                               r"by 4\.10"):
+    # Out of the benchmark's band (-0.1 mm < d < 2 mm): refused, not moved back onto the shelf.
+    with pytest.raises(GtampImportError, match=r"cracker_box at subgoal 1 rests on no support \(nearest: "
+                                               r"face \d on shelf at 5\.10\.\.5\.10 mm"):
         import_recording(recording_from_dict(data, "r.pkl"), {"panda": [pin.SE3.Identity()]}, "t")
 
 
@@ -317,8 +318,10 @@ def _kmr_platform_pose() -> pin.SE3:
 
 
 def test_waiter_style_tray_row_and_platform_placements() -> None:
-    """The TRAY row is dropped; an object resting on the platform at the start becomes a
-    robot_platform placement in the platform link frame; at an intermediate subgoal it is refused."""
+    """With nothing riding on it between grasps, the TRAY row is dropped; an object resting on the
+    platform at the start becomes a robot_platform placement in the platform link frame. Between two
+    grasps the placement comes from the demonstration's frames relative to the TRAY row: an object
+    the frames do not show on it (nor on a support) is refused, naming the grasp."""
     local = pin.SE3(np.eye(3), np.array([-0.2, 0.0, 0.7 + CRACKER_HALF_Z + GAP]))
     s0 = (_kmr_platform_pose() * local).homogeneous
     s1 = matrix((0.3, -0.2, 0.75 + CRACKER_HALF_Z + GAP))
@@ -333,12 +336,13 @@ def test_waiter_style_tray_row_and_platform_placements() -> None:
     scene = Scene(result.task, "kmr_iiwa", 0)
     assert scene.checker(0).is_valid(scene.start_configuration())
 
-    # Table -> platform -> table: the platform pose at subgoal 1 is unknown.
+    # Table -> platform -> table, but the frames show the object far from the TRAY row.
     on_tray = (_kmr_platform_pose() * pin.SE3(pin.exp3(np.array([0, 0, 1.0])), np.array([1.5, 0.3, 0]))
                * local).homogeneous
     data = recording([("YCBV_02", [s1, on_tray, on_tray, s1]), tray], [(0, 5, 10), (0, 20, 30)], 40,
                      furniture=[table_entry()])
-    with pytest.raises(GtampImportError, match=r"subgoal 1 rests on no support.*robot platform"):
+    with pytest.raises(GtampImportError, match=r"cracker_box after grasp 0 \(frames 11\.\.\): its subgoal is "
+                                               r"not used.*neither on the platform \(TRAY row\) nor on a support"):
         import_recording(recording_from_dict(data, "waiter.pkl"), kmr, "w")
 
 

@@ -18,11 +18,14 @@ from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import TASKS_DIR, TaskError, bundled_task_names, load_task, task_from_dict
 
 FIXED_ROBOTS = ("panda", "ur5", "iiwa")
-BUNDLED = [n for n in bundled_task_names() if n != "waiter"]
+# The synthesized fixed-base tasks. The real recordings' tasks (gtamp_*) keep the benchmark's own
+# base poses, ids aligned with it, feasible or not: test/demonstration/test_gtamp_recordings.py.
+BUNDLED = [n for n in bundled_task_names() if n != "waiter" and not n.startswith("gtamp_")]
 
 
 def test_bundled_tasks_exist():
-    assert {"shelf_1", "shelf_2", "shelf_3", "tunnel"} <= set(bundled_task_names())
+    assert {"shelf_1", "shelf_2", "shelf_3", "tunnel", "gtamp_shelf_0", "gtamp_shelf_1", "gtamp_shelf_2",
+            "gtamp_tunnel_0", "gtamp_waiter_0"} <= set(bundled_task_names())
 
 
 @pytest.mark.parametrize("name", BUNDLED)
