@@ -23,8 +23,9 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    # Robot model files are read from the package folder at run time.
-    package_data={"demo_planner_ros.scene.robot_models": ["*.urdf", "*.srdf"]},
+    # Robot and object model files are read from the package folder at run time.
+    package_data={"demo_planner_ros.scene.robot_models": ["*.urdf", "*.srdf"],
+                  "demo_planner_ros.scene.object_models": ["*.obj", "LICENSE"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [os.path.join("resource", PACKAGE)]),
         (os.path.join("share", PACKAGE), ["package.xml"]),

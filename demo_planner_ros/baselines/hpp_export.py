@@ -14,8 +14,9 @@ What is written (all in one folder):
   (attribute forms `xyz=` / `xyzw=`, no scalar-order ambiguity) and its contact polygons.
 
 Shapes: boxes, cylinders and spheres map to URDF primitives; a capsule becomes a cylinder and two
-spheres; the mustard bottle's elliptic prism becomes an ASCII STL mesh of exactly the 24-gon prism
-our own collision checker uses (`collision._elliptic_prism`), so both planners see the same solid.
+spheres; a convex model (the YCB-V objects' mesh hulls) becomes an ASCII STL of its shipped
+triangles, and an elliptic prism one of exactly the 24-gon prism our checker builds
+(`collision._elliptic_prism`), so both planners collide the same solids.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.geometry import xyzquat_from_se3
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.robot_models import MODELS_DIR
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Placement
@@ -148,9 +150,10 @@ def _collision(link: ET.Element, shape: Shape, placement: pin.SE3, mesh_dir: Pat
         for s in (1.0, -1.0):
             end = placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, s * length / 2]))
             ET.SubElement(element(end), "sphere", radius=_fmt([r]))
-    elif shape.kind == "elliptic_prism":
+    elif shape.kind in ("elliptic_prism", "convex"):
         path = mesh_dir / f"{mesh_name}.stl"
-        write_ascii_stl(prism_triangles(*size), path, mesh_name)
+        triangles = convex_model(shape.model).triangles if shape.kind == "convex" else prism_triangles(*size)
+        write_ascii_stl(triangles, path, mesh_name)
         ET.SubElement(element(placement), "mesh", filename=str(path.resolve()))  # URDF wants it absolute
     else:
         raise ValueError(f"shape {shape.name}: kind {shape.kind} has no URDF export")

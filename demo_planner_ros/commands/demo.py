@@ -78,10 +78,16 @@ def trajectory_data(result, task: str, robot: str, robot_pose_id: int) -> dict:
 
 
 def _shape_corners(shape):
-    """(8, 3) world corners of a shape's bounding box (cylinders and prisms as their boxes)."""
+    """World points whose 2-D hulls outline a shape: a convex model's vertices, else the (8, 3)
+    corners of its bounding box (cylinders and prisms as their boxes)."""
     import numpy as np
 
     s = shape.size
+    if shape.kind == "convex":
+        from demo_planner_ros.scene.object_models import convex_model
+
+        vertices = convex_model(shape.model).vertices
+        return vertices @ shape.placement.rotation.T + shape.placement.translation
     half = {"box": lambda: np.array(s) / 2, "sphere": lambda: np.array([s[0]] * 3),
             "cylinder": lambda: np.array([s[0], s[0], s[1] / 2]),
             "capsule": lambda: np.array([s[0], s[0], s[1] / 2 + s[0]]),
@@ -102,14 +108,13 @@ def draw_plan(scene, positions, steps, path_png: Path, title: str) -> None:
     from scipy.spatial import ConvexHull
 
     from demo_planner_ros.ros.markers import COLORS, gripper_path, key_object_poses, scene_shapes
-    from demo_planner_ros.scene.types import Shape
 
     path = gripper_path(scene, positions)
     keys = key_object_poses(scene, positions, steps)
     drawn = [(ws.category, ws.shape) for ws in scene_shapes(scene)]
     for key in keys:
         for shape in scene.object_types[key.object_id].shapes:
-            drawn.append((key.action, Shape(shape.name, shape.kind, shape.size, key.pose * shape.placement)))
+            drawn.append((key.action, shape.placed(key.pose)))
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 6))
     for ax, (i, j), name in zip(axes, ((0, 1), (1, 2)), ("top view (x-y)", "side view (y-z)")):

@@ -19,12 +19,16 @@ import numpy as np
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
 from demo_planner_ros.scene.furniture import make_furniture
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
 from demo_planner_ros.scene.types import FurniturePiece, Shape
 
 _BOX_FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
 _BOX_EDGES = ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7))
+# Creases sharper than this are drawn (10 deg: a box's edges and a bottle's shoulders; 20 deg
+# leaves 30 lines of the mustard bottle's 3900 edges).
+OUTLINE_CREASE = np.radians(10.0)
 _SIGNS = np.array([(i, j, k) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
 
 
@@ -49,9 +53,19 @@ def _box_corners(shape: Shape, view: tuple[np.ndarray, np.ndarray] | None) -> np
 
 
 def _shape_outline(shape: Shape, pose_rotation: np.ndarray, pose_translation: np.ndarray) -> list[np.ndarray]:
-    """Edges (each (2, 3)) of an object shape at a pose: a box, or the prism of a bottle."""
+    """Edges (each (2, 3)) of an object shape at a pose: a box, the creases of a convex model, or the
+    prism of a bottle."""
     placement_r = pose_rotation @ shape.placement.rotation
     placement_t = pose_rotation @ shape.placement.translation + pose_translation
+    if shape.kind == "convex":
+        model = convex_model(shape.model)
+        world = model.vertices @ placement_r.T + placement_t
+        out = list(world[model.feature_edges(OUTLINE_CREASE)])
+        lo, hi = model.vertices[:, 2].min(), model.vertices[:, 2].max()
+        for fraction in (0.25, 0.5, 0.75):   # rings show a rounded body the creases miss
+            ring = model.section(lo + fraction * (hi - lo)) @ placement_r.T + placement_t
+            out += [np.stack([p, q]) for p, q in zip(ring, np.roll(ring, -1, axis=0))]
+        return out
     if shape.kind == "box":
         c = (_SIGNS * np.asarray(shape.size) / 2) @ placement_r.T + placement_t
         return [c[[a, b]] for a, b in _BOX_EDGES]

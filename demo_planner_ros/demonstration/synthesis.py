@@ -41,6 +41,7 @@ from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.geometry import xyzquat_from_se3
 from demo_planner_ros.scene.collision import coal_geometry
 from demo_planner_ros.scene.furniture import make_furniture
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.robots import load_robot, robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
@@ -211,9 +212,12 @@ def _se3(v: np.ndarray) -> pin.SE3:
 
 # ------------------------------------------------------------------------------------ shape extents
 def _shape_points(shape: Shape) -> np.ndarray:
-    """Points whose convex hull is the shape (exact for boxes and the 24-gon prism coal builds)."""
+    """Points whose convex hull is the shape (exact for boxes, convex models and the 24-gon prism
+    coal builds)."""
     s = shape.size
-    if shape.kind == "box":
+    if shape.kind == "convex":
+        local = convex_model(shape.model).vertices
+    elif shape.kind == "box":
         signs = np.array([(i, j, k) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
         local = signs * np.asarray(s) / 2
     elif shape.kind in ("elliptic_prism", "cylinder", "capsule"):

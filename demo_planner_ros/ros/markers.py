@@ -19,6 +19,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from demo_planner_ros.geometry import xyzquat_from_se3
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import Shape
 
 # RGBA per kind of thing shown.
@@ -65,8 +66,7 @@ def scene_shapes(scene: Any, include_objects: bool = True) -> list[WorldShape]:
         for oid, placement in scene.stages[0].items():
             pose = scene.object_pose(placement)
             for shape in scene.object_types[oid].shapes:
-                out.append(WorldShape("object", oid, Shape(shape.name, shape.kind, shape.size,
-                                                           pose * shape.placement)))
+                out.append(WorldShape("object", oid, shape.placed(pose)))
     return out
 
 
@@ -120,7 +120,8 @@ def _set_pose(marker: Marker, pose: pin.SE3) -> None:
 
 
 def shape_marker(shape: Shape) -> Marker:
-    """Marker of one primitive (capsules drawn as cylinders, elliptic prisms as squashed cylinders)."""
+    """Marker of one shape (capsules drawn as cylinders, elliptic prisms as squashed cylinders, a
+    convex model as its triangles)."""
     m = Marker()
     size = shape.size
     if shape.kind == "box":
@@ -136,6 +137,11 @@ def shape_marker(shape: Shape) -> Marker:
     elif shape.kind == "elliptic_prism":
         m.type = Marker.CYLINDER
         m.scale.x, m.scale.y, m.scale.z = 2.0 * float(size[0]), 2.0 * float(size[1]), float(size[2])
+    elif shape.kind == "convex":
+        m.type = Marker.TRIANGLE_LIST
+        m.scale.x = m.scale.y = m.scale.z = 1.0
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                    for p in convex_model(shape.model).triangles.reshape(-1, 3)]
     else:
         raise ValueError(f"shape {shape.name}: no marker for kind {shape.kind!r}")
     _set_pose(m, shape.placement)
@@ -196,8 +202,7 @@ def path_markers(scene: Any, positions: np.ndarray, steps: Iterable[Any], frame_
     for key in key_object_poses(scene, positions, steps):
         ns = f"{key.action}_poses"
         for shape in scene.object_types[key.object_id].shapes:
-            placed = Shape(shape.name, shape.kind, shape.size, key.pose * shape.placement)
-            m = _header(shape_marker(placed), frame_id, stamp, ns, counts.get(ns, 0))
+            m = _header(shape_marker(shape.placed(key.pose)), frame_id, stamp, ns, counts.get(ns, 0))
             counts[ns] = m.id + 1
             m.color = _color(key.action)
             m.text = f"{key.action} {key.object_id} ({key.handle}) at point {key.point}"

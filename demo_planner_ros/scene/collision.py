@@ -10,6 +10,7 @@ two world-fixed bodies are constant in the state, so they are checked once at co
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -17,6 +18,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import Shape
 
 # Configurations checked per batched call; bounded so a long segment does not allocate a huge matrix.
@@ -34,7 +36,19 @@ def coal_geometry(shape: Shape) -> coal.CollisionGeometry:
         return coal.Sphere(shape.size[0])
     if shape.kind == "elliptic_prism":
         return _elliptic_prism(*shape.size)
+    if shape.kind == "convex":
+        return _convex(shape.model)
     raise ValueError(f"shape {shape.name}: unsupported kind {shape.kind}")
+
+
+@functools.lru_cache(maxsize=None)
+def _convex(model: str) -> coal.ConvexBase:
+    """The shipped polyhedron as a coal convex, built once and shared (collision queries only read
+    it); rebuilding the hull with qhull gives coal the vertex neighbours its GJK support search walks."""
+    points = coal.StdVec_Vec3s()
+    for p in convex_model(model).vertices:
+        points.append(np.array(p, dtype=float))
+    return coal.Convex.convexHull(points, False, "")
 
 
 def _elliptic_prism(a: float, b: float, length: float, sides: int = 24) -> coal.ConvexBase:

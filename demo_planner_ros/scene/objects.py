@@ -1,10 +1,14 @@
 """Movable objects of the guided_tamp_benchmark as plain data, and how they rest on support surfaces.
 
 Object types (facts sheet section 5): the YCB-V items 02, 03, 05, 12 and parametric `CUBOID_x_y_z`.
-Collision geometry is one box per object: the mesh half-extents for the YCB-V items (the benchmark
-uses the non-convex mesh; for the mustard bottle 05 and the bleach bottle 12 the box is a loose
-hull), the exact box for cuboids. Handles and contact polygons are the benchmark's, with SRDF
-quaternions read scalar first (qw qx qy qz) and re-normalized.
+Collision geometry: for the YCB-V items one convex shape, the convex hull of the benchmark's own
+mesh (`scene/object_models/ycbv_NN.obj`, derived from data/gtamp/ycbv/meshes by
+tools/derive_object_models.py, BSD 3-Clause). The benchmark collides the non-convex mesh itself;
+the hull contains it (no mesh vertex outside), its surface lies a median 0.3-1.4 mm and at most
+9 mm off the mesh (where the mesh is concave: the bottles' necks and handles), and it leaves every
+handle free that the mesh leaves free (the tool's table). Cuboids are
+their exact box. Handles and contact polygons are the benchmark's, with SRDF quaternions read
+scalar first (qw qx qy qz) and re-normalized.
 
 Resting: a face of the object contact rests on a support polygon when every vertex projects inside
 the polygon and sits at a signed height d with PLACEMENT_MIN_HEIGHT < d < PLACEMENT_MAX_HEIGHT
@@ -12,10 +16,10 @@ the polygon and sits at a signed height d with PLACEMENT_MIN_HEIGHT < d < PLACEM
 `placement_error` / `find_supports` evaluate the test, `snap_to_surface` repairs a near-resting
 pose (a demonstration frame, a hand-written task pose).
 
-Known roughness kept from the benchmark: the sugar box (03) contact corners are a rough fit; on its
-four side faces some corners lie up to 8 mm inside the mesh-extent box, so resting on a side makes
-the collision box penetrate the support. `face_box_clearance` reports it and `snap_to_surface`
-refuses such faces (the benchmark's own mesh collides there too).
+The benchmark's contact points lie just outside its meshes (0.01-0.7 mm; the sugar box's 03
+corners, a rough fit, up to 2.3 mm), so on every face the hull stays above the support:
+`face_box_clearance` reports that height, and `snap_to_surface` refuses a face whose collision
+shapes would dip into the support.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.geometry import minimal_rotation, plane_basis, points_in_polygon_2d, polygon_normal
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType, Shape
 
 GRIPPER_CLEARANCE = 0.08          # panda gripper SRDF clearance; a handle needs clearance <= this
@@ -160,21 +165,28 @@ def _rot_about(axis: np.ndarray, angle: float) -> np.ndarray:
     return pin.exp3(np.asarray(axis, dtype=float) / np.linalg.norm(axis) * angle)
 
 
-def _shape_half_width(shape: Shape, rotation: np.ndarray, direction: np.ndarray) -> float:
-    """Support half-width of a shape (placed with `rotation`, world) along a unit world direction."""
+def _shape_interval(shape: Shape, rotation: np.ndarray, direction: np.ndarray) -> tuple[float, float]:
+    """(min, max) of a shape (placed with `rotation`, world) projected on a unit world direction,
+    relative to the projection of its frame origin."""
     local = rotation.T @ direction
+    if shape.kind == "convex":
+        projected = convex_model(shape.model).vertices @ local
+        return float(projected.min()), float(projected.max())
     if shape.kind == "box":
-        return float(np.abs(local) @ (np.asarray(shape.size) / 2))
-    if shape.kind == "sphere":
-        return float(shape.size[0])
-    if shape.kind == "elliptic_prism":
+        h = float(np.abs(local) @ (np.asarray(shape.size) / 2))
+    elif shape.kind == "sphere":
+        h = float(shape.size[0])
+    elif shape.kind == "elliptic_prism":
         a, b, length = (float(v) for v in shape.size)
-        return math.hypot(a * local[0], b * local[1]) + length / 2 * abs(float(local[2]))
-    axial = abs(float(local[2]))
-    radius, length = float(shape.size[0]), float(shape.size[1])
-    if shape.kind == "cylinder":
-        return radius * math.sqrt(max(0.0, 1 - axial * axial)) + length / 2 * axial
-    return radius + length / 2 * axial  # capsule
+        h = math.hypot(a * local[0], b * local[1]) + length / 2 * abs(float(local[2]))
+    else:
+        axial = abs(float(local[2]))
+        radius, length = float(shape.size[0]), float(shape.size[1])
+        if shape.kind == "cylinder":
+            h = radius * math.sqrt(max(0.0, 1 - axial * axial)) + length / 2 * axial
+        else:  # capsule
+            h = radius + length / 2 * axial
+    return -h, h
 
 
 def _shapes_extent(shapes: Iterable[Shape], pose: pin.SE3, direction: np.ndarray) -> tuple[float, float]:
@@ -183,8 +195,8 @@ def _shapes_extent(shapes: Iterable[Shape], pose: pin.SE3, direction: np.ndarray
     for s in shapes:
         m = pose * s.placement
         c = float(np.dot(m.translation, direction))
-        h = _shape_half_width(s, m.rotation, direction)
-        lo, hi = min(lo, c - h), max(hi, c + h)
+        a, b = _shape_interval(s, m.rotation, direction)
+        lo, hi = min(lo, c + a), max(hi, c + b)
     return lo, hi
 
 
@@ -212,15 +224,9 @@ def _ycbv(number: str) -> ObjectType:
         polygons = [_MUSTARD_BOTTOM]
     else:
         polygons = [_BLEACH_BOTTOM]
-    if number == "05":
-        # The mustard bottle's body is rounded: a box of its extents is 10 cm wide across the
-        # fingers (more than the 8 cm stroke), the real bottle about 7 cm.
-        shape = Shape("base_link", "elliptic_prism", (half[0], half[1], 2 * half[2]))
-    else:
-        shape = Shape("base_link", "box", tuple(2 * h for h in half))
     return ObjectType(
         type_id=f"YCBV_{number}",
-        shapes=(shape,),
+        shapes=(Shape("base_link", "convex", (), model=f"ycbv_{number}.obj"),),
         handles=tuple(_handle(*h) for h in _YCBV_HANDLES[number]),
         contact=_contact(f"obj_0000{number}_surface", polygons),
         half_extents=half,

@@ -6,12 +6,12 @@ pose of the thing in its owner's frame (object frame, furniture frame, robot lin
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
 
-SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule", "elliptic_prism")
+SHAPE_KINDS = ("box", "cylinder", "sphere", "capsule", "elliptic_prism", "convex")
 
 
 @dataclass(frozen=True)
@@ -19,17 +19,26 @@ class Shape:
     """A collision primitive.
 
     size: box (sx, sy, sz) full lengths; cylinder and capsule (radius, length) along local z;
-    sphere (radius,); elliptic_prism (semi-axis x, semi-axis y, length along z), e.g. a bottle.
+    sphere (radius,); elliptic_prism (semi-axis x, semi-axis y, length along z), e.g. a bottle;
+    convex: size (), `model` names a polyhedron of `scene.object_models` (`convex_model`), e.g. the
+    hull of a YCB-V mesh.
     """
 
     name: str
     kind: str
     size: tuple[float, ...]
     placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    model: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in SHAPE_KINDS:
             raise ValueError(f"shape {self.name}: unknown kind {self.kind!r} (one of {SHAPE_KINDS})")
+        if (self.kind == "convex") != bool(self.model):
+            raise ValueError(f"shape {self.name}: a convex shape needs a model file, other kinds none")
+
+    def placed(self, pose: pin.SE3) -> "Shape":
+        """The same shape with `pose` applied on the left of its placement (owner frame -> world)."""
+        return replace(self, placement=pose * self.placement)
 
 
 @dataclass(frozen=True)

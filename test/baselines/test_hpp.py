@@ -19,6 +19,7 @@ from demo_planner_ros.planning.planner import PlannerParams
 from demo_planner_ros.planning.problem import build_problem
 from demo_planner_ros.planning.termination import CancelToken, Termination
 from demo_planner_ros.planning.validation import validate_path
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 
@@ -63,7 +64,7 @@ def test_hpp_is_installed():
     assert prefix is not None and (prefix / "lib" / "libhpp-manipulation.so").exists()
 
 
-def test_export_handles_contacts_and_prism(tmp_path):
+def test_export_handles_contacts_and_object_hulls(tmp_path):
     scene = Scene(load_task("shelf_2"), "panda", 0)
     exported = export_scene(scene, tmp_path)
     spec = exported.spec
@@ -89,7 +90,14 @@ def test_export_handles_contacts_and_prism(tmp_path):
     sides = 24
     exact = 0.5 * sides * 0.05 * 0.03 * np.sin(2 * np.pi / sides) * 0.19
     assert volume == pytest.approx(exact, rel=1e-9)
-    assert (tmp_path / "object_mustard_bottle_base_link.stl").exists()
+    # The mustard bottle: its shipped hull, triangle for triangle, as the STL the URDF names.
+    stl = tmp_path / "object_mustard_bottle_base_link.stl"
+    link = ET.parse(tmp_path / "object_mustard_bottle.urdf").getroot().find("link/collision/geometry/mesh")
+    assert Path(link.get("filename")) == stl.resolve()
+    written = np.array([[float(v) for v in line.split()[1:]] for line in stl.read_text().splitlines()
+                        if line.strip().startswith("vertex")]).reshape(-1, 3, 3)
+    hull = convex_model(scene.object_types["mustard_bottle"].shapes[0].model)
+    np.testing.assert_allclose(written, hull.triangles, atol=1e-12)
     # Start / goal objects from the first / last stage.
     first = scene.object_pose(scene.stages[0]["mustard_bottle"])
     assert np.allclose(spec["start_objects"][1][:3], first.translation)

@@ -17,6 +17,7 @@ from demo_planner_ros.demonstration.synthesis import (
 from demo_planner_ros.geometry import pose_distance, se3_from_xyzquat
 from demo_planner_ros.planning.problem import build_problem
 from demo_planner_ros.scene.furniture import make_furniture
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Task, load_task, task_from_dict
@@ -98,7 +99,7 @@ def test_tunnel_object_crosses_the_wall_plane_through_the_opening():
     w = tunnel.params["collision_walls_thickness"]
     origin = tunnel.pose.translation
     shape = object_type(task.objects[0].type).shapes[0]
-    corners = np.array([(i, j, k) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * np.array(shape.size) / 2
+    corners = convex_model(shape.model).vertices   # the sugar box's collision model, a convex hull
     crossing = 0
     for pose in truth.poses[0]:
         qx, qy, qz, qw = pose[3:]

@@ -17,6 +17,7 @@ from demo_planner_ros.ros.conversions import (FieldError, FrameError, check_fram
                                               outcome_to_result, set_message_fields, trajectory_positions)
 from demo_planner_ros.ros.markers import gripper_path, key_object_poses, path_markers, scene_markers
 from demo_planner_ros.ros.plan_client import request_from_yaml, response_to_yaml
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 
@@ -140,8 +141,12 @@ def test_markers_follow_the_plan(solved) -> None:
     for key, expected in zip(keys, (start_pose, goal_pose)):
         dt, dr = pose_distance(key.pose, expected)
         assert dt < 0.02 and dr < np.radians(5), (key.action, dt, dr)
-    boxes = [m for m in markers if m.ns in ("grasp_poses", "release_poses")]
-    assert len(boxes) == 2 and all(m.type == Marker.CUBE for m in boxes)
+    # The cracker box drawn as the triangles of its collision model (the mesh's hull), at the key pose.
+    hull = convex_model(scene.object_types["cracker_box"].shapes[0].model)
+    drawn = [m for m in markers if m.ns in ("grasp_poses", "release_poses")]
+    assert len(drawn) == 2 and all(m.type == Marker.TRIANGLE_LIST for m in drawn)
+    assert all(len(m.points) == 3 * len(hull.faces) for m in drawn)
+    assert drawn[0].pose.position.x == pytest.approx(keys[0].pose.translation[0])
 
 
 def test_scene_markers() -> None:

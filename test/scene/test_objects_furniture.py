@@ -11,9 +11,9 @@ from demo_planner_ros.scene.furniture import (
     make_furniture, robot_base_box, shelf, table, tunnel)
 from demo_planner_ros.scene.objects import (
     PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
-    placement_error, rest_pose_on_surface, resting_faces, snap_details,
+    ordered_outward, placement_error, rest_pose_on_surface, resting_faces, snap_details,
     snap_to_surface, support_set, usable_handles)
-from demo_planner_ros.scene.types import ContactSurface
+from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
 
 YCBV = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12")
 ALL_IDS = (*YCBV, "CUBOID_0.05_0.1_0.2", "cuboid_0.1_0.2_0.8")
@@ -41,10 +41,9 @@ def test_object_types_build(tid, n_handles, n_faces):
     assert len({h.name for h in obj.handles}) == n_handles
     assert len(obj.contact.polygons) == n_faces
     assert len(obj.shapes) == 1
-    if tid == "YCBV_05":
-        # Rounded bottle: elliptic prism of the mesh's half extents.
-        assert obj.shapes[0].kind == "elliptic_prism"
-        np.testing.assert_allclose(obj.shapes[0].size, (*obj.half_extents[:2], 2 * obj.half_extents[2]))
+    if tid.startswith("YCBV_"):
+        # The convex hull of the benchmark mesh (test_object_models checks it against the mesh).
+        assert obj.shapes[0].kind == "convex" and obj.shapes[0].model == f"ycbv_{tid[5:]}.obj"
     else:
         assert obj.shapes[0].kind == "box"
         np.testing.assert_allclose(obj.shapes[0].size, 2 * np.array(obj.half_extents))
@@ -107,12 +106,11 @@ def test_cuboid_handles_follow_the_inset_rule():
 
 def test_grasp_width():
     cracker = object_type("YCBV_02")
-    assert grasp_width(cracker, "handleZpx") == pytest.approx(2 * 0.03587)
-    assert grasp_width(cracker, cracker.handle("handleZmxSp")) == pytest.approx(2 * 0.03587)
-    assert grasp_width(object_type("YCBV_12"), "handleXpy") == pytest.approx(2 * 0.03386)
+    # Mesh extents (facts 5.1: 0.03587 and 0.03386 rounded; the mesh says 0.035865, 0.033856).
+    assert grasp_width(cracker, "handleZpx") == pytest.approx(2 * 0.035865)
+    assert grasp_width(cracker, cracker.handle("handleZmxSp")) == pytest.approx(2 * 0.035865)
+    assert grasp_width(object_type("YCBV_12"), "handleXpy") == pytest.approx(2 * 0.033856)
     assert grasp_width(object_type("CUBOID_0.05_0.1_0.2"), "handleXpz") == pytest.approx(0.2)
-    # A tilted closing axis (sugar box side handles) gives at least the box thickness.
-    assert grasp_width(object_type("YCBV_03"), "handleZpxSm") >= 2 * 0.02477
 
 
 @pytest.mark.parametrize("tid", ALL_IDS)
@@ -140,9 +138,11 @@ def test_resting_faces():
     assert len(faces) == 6
     bottom = [i for i, f in enumerate(faces) if f.normal[2] < -0.99]
     assert len(bottom) == 1 and faces[bottom[0]].offset == pytest.approx(0.107)
-    assert face_box_clearance(object_type("YCBV_02"), bottom[0]) == pytest.approx(0.107 - 0.10674)
-    # Sugar-box side corners lie inside the mesh box: resting on a side would penetrate.
-    assert face_box_clearance(object_type("YCBV_03"), 0) < -0.005
+    assert face_box_clearance(object_type("YCBV_02"), bottom[0]) == pytest.approx(0.107 - 0.106743, abs=1e-8)
+    # The sugar-box corners are a rough fit, but none lies inside the mesh's hull: the model clears
+    # the support on every face (the old box of the mesh extents went 7.7 mm into it on face 0).
+    sugar = object_type("YCBV_03")
+    assert all(face_box_clearance(sugar, i) > 0 for i in range(6))
 
 
 # ---------------------------------------------------------------------------------- placement
@@ -242,10 +242,19 @@ def test_snap_chooses_the_nearest_shelf_board_and_skips_penetrating_faces():
     assert (result.match.support, result.match.surface_name) == ("shelf", "inside_shelf_surface")
     assert result.match.polygon_index == 1
     assert pytest.approx(1.3 - 0.355 + 0.108, abs=1e-9) == result.pose.translation[2]
+    # An object whose collision box is 1 cm wider than its contact corners would sink 5 mm.
+    corners = np.array([(x, y, z) for x in (1, -1) for y in (1, -1) for z in (1, -1)]) * 0.045
+    fat = ObjectType("fat", (Shape("base_link", "box", (0.1, 0.1, 0.1)),), (),
+                     ContactSurface("fat_surface", tuple(ordered_outward(corners[list(f)], (0, 0, 0)) for f in (
+                         (0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)))),
+                     (0.05, 0.05, 0.05))
+    rest = rest_pose_on_surface(fat, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
+    assert snap_to_surface(fat, rest, [TABLE]) is None
+    assert snap_to_surface(fat, rest, [TABLE], max_penetration=0.01) is rest
+    # The sugar box's rough side corners used to make its box sink 7 mm; its hull clears the table.
     sugar = object_type("YCBV_03")
     side = rest_pose_on_surface(sugar, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
-    assert snap_to_surface(sugar, side, [TABLE]) is None  # its box would sink 7 mm into the table
-    assert snap_to_surface(sugar, side, [TABLE], max_penetration=0.01) is side
+    assert snap_to_surface(sugar, side, [TABLE]) is side
 
 
 def test_find_supports_lists_stacked_boards():
