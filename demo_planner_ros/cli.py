@@ -15,6 +15,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo_planner_ros.commands.demo", "run the main job on the bundled default task"),
     "plan": ("demo_planner_ros.commands.plan", "plan a task from its demonstration"),
     "validate": ("demo_planner_ros.commands.validate", "re-check a saved path"),
+    "view": ("demo_planner_ros.commands.view", "a saved path as a self-contained, animated 3-D HTML page"),
     "synth": ("demo_planner_ros.commands.synth", "synthesize a demonstration bag for a task"),
     "show-demo": ("demo_planner_ros.commands.show_demo", "draw a demonstration bag to a PNG"),
     "import-gtamp": ("demo_planner_ros.commands.import_gtamp",

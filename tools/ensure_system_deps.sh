@@ -31,3 +31,12 @@ if ((${#missing[@]})); then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+
+# Debian's chromium for the plan viewer's headless-browser test (test/visualization). Optional: the
+# product works without it and that test skips, so a failed install warns instead of failing set-up.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  echo "installing Debian package: chromium (for the viewer's browser test)"
+  export DEBIAN_FRONTEND=noninteractive
+  { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium; } \
+    || echo "warning: chromium could not be installed; the viewer's browser test will skip" >&2
+fi

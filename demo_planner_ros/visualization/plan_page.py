@@ -1,0 +1,428 @@
+"""A saved manipulation path as one self-contained, animated HTML page.
+
+The page is meshcat's three.js viewer (its `main.min.js`, embedded) fed with meshcat's own scene
+commands (msgpack, base64 in the page): furniture, objects and robot meshes, and one animation clip
+per moving node with a keyframe per path waypoint. A small control bar (play/pause, time slider)
+drives the clips' time; `page.html#t=2.5` or `#t=end` opens the page at that time. Nothing is
+fetched: no server, no network.
+
+Timing: the saved path has no times, so the page plays each joint-space segment at the slowest
+joint's velocity limit and spends FINGER_MOTION_S on each grasp or release (fingers closing to the
+held object's width), the same limits the trajectory's time parameterization uses without its
+accelerations; its clock is a little faster than the published trajectory's.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.geometry import se3_from_xyzquat
+from demo_planner_ros.planning.path import ManipulationPath
+from demo_planner_ros.scene.objects import grasp_width
+from demo_planner_ros.visualization.meshes import TriangleMesh, robot_visuals, shape_mesh
+
+FINGER_MOTION_S = 0.5         # as TimingParams.finger_motion_time
+MIN_SEGMENT_S = 0.01          # a zero-length motion still gets a keyframe of its own
+TRAIL_POINTS = 400            # demonstration trajectories are thinned to this many points per object
+
+COLORS = {                    # 0xRRGGBB per kind of thing shown
+    "furniture": 0xA07850, "robot_base_box": 0x707070, "object": 0xE08C1A,
+    "grasp": 0x1ACC1A, "release": 0x1A4CE6, "gripper_path": 0x1AB333,
+}
+DEMO_COLORS = (0xD62728, 0x9467BD, 0x17BECF, 0x8C564B, 0xE377C2)
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """What the page animates, per path waypoint."""
+
+    times: np.ndarray          # (n,) seconds from the start
+    q: np.ndarray              # (n, nq) with the fingers closed on held objects
+    object_poses: np.ndarray   # (n, k, 7) x y z qx qy qz qw of each of path.object_ids
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+
+@dataclass(frozen=True)
+class PageInfo:
+    out: Path
+    size_bytes: int
+    duration: float
+    waypoints: int
+    mesh_faces: int
+    keyframes: int
+
+
+def path_timeline(path: ManipulationPath, scene) -> Timeline:
+    """Waypoint times (module docstring) and configurations with the fingers as the plan holds them."""
+    robot = scene.robot
+    q = path.configurations()
+    if q.ndim != 2 or q.shape[1] != robot.model.nq or len(q) == 0:
+        raise ValueError(f"path: waypoints need {robot.model.nq} joint values each for robot {robot.spec.name}")
+    fingers = list(robot.finger_q_indices)
+    arm = np.ones(robot.model.nq, dtype=bool)
+    arm[fingers] = False
+    vmax = np.maximum(robot.velocity_limits, 1e-3)
+    handles = _held_handles(path)
+    lo, hi = robot.spec.finger_range
+    for k, w in enumerate(path.waypoints):
+        if w.get("held") and handles[k]:
+            width = grasp_width(scene.object_types[w["held"]], handles[k])
+            q[k, fingers] = float(np.clip(width / 2.0, lo, hi))
+    times = np.zeros(len(q))
+    for k in range(1, len(q)):
+        if path.waypoints[k].get("state") != path.waypoints[k - 1].get("state"):
+            dt = FINGER_MOTION_S
+        else:
+            dt = max(MIN_SEGMENT_S, float(np.max(np.abs(q[k, arm] - q[k - 1, arm]) / vmax[arm])))
+        times[k] = times[k - 1] + dt
+    poses = np.array([w["objects"] for w in path.waypoints], dtype=float).reshape(len(q), len(path.object_ids), 7)
+    return Timeline(times, q, poses)
+
+
+def _held_handles(path: ManipulationPath) -> list[str]:
+    """Handle name held at each waypoint ('' when nothing is held), from the path's steps."""
+    out = [""] * len(path.waypoints)
+    for s in path.steps:
+        if s["action"] in ("grasp", "transfer", "release") and s.get("handle"):
+            for k in range(max(0, s["first_point"]), min(len(out), s["last_point"] + 1)):
+                if path.waypoints[k].get("held") == s["object_id"]:
+                    out[k] = s["handle"]
+    return out
+
+
+# ------------------------------------------------------------------------------------ commands
+class _Commands:
+    """meshcat scene commands, msgpack-encoded in the order the page replays them."""
+
+    def __init__(self) -> None:
+        import meshcat.geometry as g
+
+        self.g = g
+        self.packed: list[bytes] = []
+        self.faces = 0
+
+    def send(self, command) -> None:
+        import umsgpack
+
+        self.packed.append(umsgpack.packb(command.lower()))
+
+    def mesh(self, path: str, mesh: TriangleMesh, color: int, opacity: float = 1.0) -> None:
+        from meshcat.commands import SetObject
+        from meshcat.path import Path as MeshcatPath
+
+        geometry = self.g.TriangularMeshGeometry(mesh.vertices, mesh.faces)
+        material = self.g.MeshLambertMaterial(color=color, opacity=opacity, flatShading=mesh.num_faces < 200)
+        self.send(SetObject(geometry, material, MeshcatPath(tuple(path.strip("/").split("/")))))
+        self.faces += mesh.num_faces
+
+    def line(self, path: str, points: np.ndarray, color: int) -> None:
+        from meshcat.commands import SetObject
+        from meshcat.path import Path as MeshcatPath
+
+        geometry = self.g.PointsGeometry(np.asarray(points, dtype=np.float32).T)
+        self.send(SetObject(self.g.Line(geometry, self.g.LineBasicMaterial(color=color, linewidth=2)),
+                            path=MeshcatPath(tuple(path.strip("/").split("/")))))
+
+    def transform(self, path: str, pose: pin.SE3) -> None:
+        from meshcat.commands import SetTransform
+        from meshcat.path import Path as MeshcatPath
+
+        self.send(SetTransform(pose.homogeneous, MeshcatPath(tuple(path.strip("/").split("/")))))
+
+    def property(self, path: str, key: str, value) -> None:
+        from meshcat.commands import SetProperty
+        from meshcat.path import Path as MeshcatPath
+
+        self.send(SetProperty(key, value, MeshcatPath(tuple(path.strip("/").split("/")))))
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "_-." else "_" for c in name)
+
+
+def _robot_tracks(scene, timeline: Timeline) -> tuple[list, dict[str, np.ndarray]]:
+    """Visual geometries of the robot and their (n, 4, 4) world poses along the timeline."""
+    model, visuals = robot_visuals(scene.robot.spec.name)
+    data = model.createData()
+    base = scene.robot.base_pose
+    tracks = {v.name: np.empty((len(timeline.q), 4, 4)) for v in visuals}
+    for k, q in enumerate(timeline.q):
+        pin.forwardKinematics(model, data, q)
+        for v in visuals:
+            tracks[v.name][k] = (base * data.oMi[v.parent_joint] * v.placement).homogeneous
+    return list(visuals), tracks
+
+
+def _object_tracks(path: ManipulationPath, timeline: Timeline) -> dict[str, np.ndarray]:
+    return {oid: np.array([se3_from_xyzquat(v, f"waypoint object {oid}").homogeneous
+                           for v in timeline.object_poses[:, i]])
+            for i, oid in enumerate(path.object_ids)}
+
+
+def _animation(tracks: dict[str, np.ndarray], times: np.ndarray):
+    """One meshcat clip per node; runs of unchanged poses keep only their first and last keyframe."""
+    from meshcat.animation import Animation, AnimationClip, js_position, js_quaternion
+    from meshcat.path import Path as MeshcatPath
+
+    animation = Animation(default_framerate=1)   # keyframe "frames" are seconds
+    keyframes = 0
+    for node, poses in tracks.items():
+        change = np.any(np.abs(np.diff(poses, axis=0)) > 1e-7, axis=(1, 2))
+        keep = np.ones(len(poses), dtype=bool)
+        keep[1:-1] = change[:-1] | change[1:]
+        clip = AnimationClip(fps=1)
+        for k in np.flatnonzero(keep):
+            t = round(float(times[k]), 4)
+            clip.set_property(t, "position", "vector3", [round(float(x), 5) for x in js_position(poses[k])])
+            clip.set_property(t, "quaternion", "quaternion", [round(float(x), 6) for x in js_quaternion(poses[k])])
+            keyframes += 1
+        animation.clips[MeshcatPath(tuple(node.strip("/").split("/")))] = clip
+    return animation, keyframes
+
+
+def _demonstration(commands: _Commands, demo, scene) -> None:
+    """Each object's demonstrated trajectory as a line, its poses at grasp and release as ghosts."""
+    from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
+
+    params = SegmentationParams()
+    for i, oid in enumerate(demo.object_ids):
+        poses = demo.poses[i]
+        valid = np.all(np.isfinite(poses), axis=1)
+        points = poses[valid, :3]
+        if len(points) >= 2:
+            step = max(1, len(points) // TRAIL_POINTS)
+            commands.line(f"plan/demonstration/{_safe(oid)}/trajectory", points[::step],
+                          DEMO_COLORS[i % len(DEMO_COLORS)])
+        if oid not in scene.object_types:
+            continue
+        flags = debounce(demo.grasped[i], params.min_contact_frames, params.min_release_frames)[0] & valid
+        edges = np.flatnonzero(np.diff(np.r_[0, flags.astype(np.int8), 0]))
+        for n, (a, b) in enumerate(zip(edges[::2], edges[1::2] - 1)):
+            for action, frame in (("grasp", a), ("release", b)):
+                node = f"plan/demonstration/{_safe(oid)}/{action}_{n}"
+                for shape in scene.object_types[oid].shapes:
+                    commands.mesh(f"{node}/{_safe(shape.name)}", shape_mesh(shape), COLORS[action], opacity=0.35)
+                commands.transform(node, se3_from_xyzquat(poses[frame], f"demonstration {oid}"))
+
+
+def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
+    """Orbit target at the middle of the furniture and the gripper path, seen from the robot's side."""
+    points = [gripper_points]
+    for piece in scene.furniture:
+        points += [s.placement.translation[None] for s in piece.shapes]
+    points = np.vstack(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2
+    extent = float(max(np.linalg.norm(hi - lo), 0.5))
+    away = centre - scene.robot.base_pose.translation
+    away[2] = 0.0
+    away = away / (np.linalg.norm(away) or 1.0)
+    side = np.array([-away[1], away[0], 0.0])
+    # From the robot's side and a little behind, above the table: robot and furniture both in view.
+    direction = 0.75 * side - 0.35 * away + np.array([0.0, 0.0, 0.55])
+    # At 0.95 extent the whole box fits meshcat's 75 degree field of view at a 3:2 aspect.
+    eye = 0.95 * extent * direction / np.linalg.norm(direction)
+    commands.property("Background", "top_color", [1.0, 1.0, 1.0])
+    commands.property("Background", "bottom_color", [0.78, 0.82, 0.88])
+    commands.property("Axes", "visible", False)
+    commands.transform("Cameras/default", pin.SE3(np.eye(3), centre))
+    # meshcat's camera sits in a y-up frame rotated from the world's z-up one: (x, y, z) -> (x, z, -y).
+    commands.property("Cameras/default/rotated/<object>", "position", [float(eye[0]), float(eye[2]), float(-eye[1])])
+
+
+def load_path_scene(path: ManipulationPath, task_path: str | None = None):
+    """The Scene a saved path was planned in (its task, robot and stored base pose)."""
+    from demo_planner_ros.scene.scene import Scene
+    from demo_planner_ros.scene.task import load_task
+
+    task = load_task(task_path or path.task)
+    scene = Scene(task, path.robot, int(path.robot_pose_id))
+    missing = [o for o in path.object_ids if o not in scene.object_types]
+    if missing:
+        raise ValueError(f"path objects {', '.join(missing)} are not in task {task.name}")
+    return scene
+
+
+def render_page(path: ManipulationPath, scene, demonstration=None, title: str | None = None) -> tuple[str, dict]:
+    from meshcat.commands import SetAnimation
+
+    timeline = path_timeline(path, scene)
+    commands = _Commands()
+    for piece in scene.furniture:
+        category = "robot_base_box" if piece.name == "robot_base_box" else "furniture"
+        for shape in piece.shapes:
+            if shape.name not in piece.robot_ignored:
+                commands.mesh(f"plan/scene/{_safe(piece.name)}/{_safe(shape.name)}", shape_mesh(shape),
+                              COLORS[category], opacity=0.85 if category == "furniture" else 1.0)
+    tracks: dict[str, np.ndarray] = {}
+    visuals, robot = _robot_tracks(scene, timeline)
+    for v in visuals:
+        r, g, b, _ = v.color
+        color = (int(r * 255) << 16) | (int(g * 255) << 8) | int(b * 255)
+        node = f"plan/robot/{_safe(v.name)}"
+        commands.mesh(node, v.mesh, color)
+        tracks[node] = robot[v.name]
+    for oid, poses in _object_tracks(path, timeline).items():
+        node = f"plan/objects/{_safe(oid)}"
+        for shape in scene.object_types[oid].shapes:
+            commands.mesh(f"{node}/{_safe(shape.name)}", shape_mesh(shape), COLORS["object"])
+        tracks[node] = poses
+    gripper = np.array([scene.gripper_pose(q).translation for q in timeline.q])
+    if len(gripper) >= 2:
+        commands.line("plan/gripper_path", gripper, COLORS["gripper_path"])
+    if demonstration is not None:
+        _demonstration(commands, demonstration, scene)
+    _camera(commands, scene, gripper)
+    animation, keyframes = _animation(tracks, timeline.times)
+    commands.send(SetAnimation(animation, play=False, repetitions=1))
+    summary = {"duration": timeline.duration, "waypoints": len(timeline.times), "mesh_faces": commands.faces,
+               "keyframes": keyframes}
+    steps = [{"action": s["action"], "object_id": s["object_id"],
+              "start": float(timeline.times[min(s["first_point"], len(timeline.times) - 1)]),
+              "end": float(timeline.times[min(s["last_point"], len(timeline.times) - 1)])} for s in path.steps]
+    heading = title or f"{path.task}: {path.robot} pose {path.robot_pose_id}"
+    return _html(heading, commands.packed, timeline.duration, steps), summary
+
+
+def write_plan_page(path: ManipulationPath | str | Path, out: str | Path, demonstration=None,
+                    title: str | None = None, task_path: str | None = None) -> PageInfo:
+    """Write the page of a path (a ManipulationPath or its JSON file); `demonstration` is a
+    Demonstration whose object trajectories and grasp/release poses are drawn too."""
+    if not isinstance(path, ManipulationPath):
+        path = ManipulationPath.load(path)
+    if not path.waypoints:
+        raise ValueError("path has no waypoints")
+    scene = load_path_scene(path, task_path)
+    text, summary = render_page(path, scene, demonstration, title)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(out)   # a reader never sees half a page
+    return PageInfo(out, out.stat().st_size, summary["duration"], summary["waypoints"], summary["mesh_faces"],
+                    summary["keyframes"])
+
+
+# ----------------------------------------------------------------------------------------- HTML
+def _viewer_js() -> str:
+    import meshcat
+
+    return (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
+
+
+_PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{title}</title>
+<link rel="icon" href="data:,">
+<style>
+  html, body {{ margin: 0; height: 100%; overflow: hidden; font: 14px sans-serif; }}
+  #meshcat-pane {{ position: absolute; top: 0; left: 0; right: 0; bottom: 48px; }}
+  #bar {{ position: absolute; left: 0; right: 0; bottom: 0; height: 48px; display: flex; gap: 12px;
+          align-items: center; padding: 0 12px; background: #222; color: #eee; box-sizing: border-box; }}
+  #bar button {{ width: 72px; height: 30px; }}
+  #time {{ flex: 1; }}
+  #clock {{ width: 150px; font-variant-numeric: tabular-nums; }}
+  #step {{ width: 260px; overflow: hidden; white-space: nowrap; }}
+  #title {{ position: absolute; top: 8px; left: 12px; color: #222; background: rgba(255,255,255,.7);
+            padding: 2px 6px; pointer-events: none; }}
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="title">{title}</div>
+<div id="bar">
+  <button id="play" type="button">Play</button>
+  <input id="time" type="range" min="0" max="{duration}" step="0.01" value="0" aria-label="time">
+  <span id="clock"></span>
+  <span id="step"></span>
+</div>
+<script>
+{viewer_js}
+</script>
+<script>
+(function () {{
+  "use strict";
+  var COMMANDS = {commands};
+  var STEPS = {steps};
+  var DURATION = {duration};
+  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+  COMMANDS.forEach(function (b64) {{
+    var raw = atob(b64), bytes = new Uint8Array(raw.length);
+    for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
+    viewer.handle_command_bytearray(bytes);
+  }});
+  viewer.gui.close();
+  var animator = viewer.animator;
+  // The bar drives the clips' time itself: every action is active (so a seek shows its pose) but
+  // the animator's own clock never runs.
+  animator.actions.forEach(function (a) {{ a.setLoop(MeshCat.THREE.LoopOnce, 1); a.clampWhenFinished = true; a.play(); }});
+  var playButton = document.getElementById("play"), slider = document.getElementById("time");
+  var clock = document.getElementById("clock"), stepLabel = document.getElementById("step");
+  var state = {{ time: 0, playing: false, last: null }};
+
+  function show(t) {{
+    t = Math.max(0, Math.min(DURATION, t));
+    state.time = t;
+    animator.seek(t);
+    slider.value = t;
+    clock.textContent = t.toFixed(2) + " / " + DURATION.toFixed(2) + " s";
+    var step = STEPS.filter(function (s) {{ return s.start <= t && t <= s.end; }}).pop();
+    stepLabel.textContent = step ? step.action + (step.object_id ? " " + step.object_id : "") : "";
+  }}
+  function pause() {{ state.playing = false; playButton.textContent = "Play"; }}
+  function play() {{
+    if (state.time >= DURATION) show(0);
+    state.playing = true; state.last = null; playButton.textContent = "Pause";
+    requestAnimationFrame(tick);
+  }}
+  function tick(now) {{
+    if (!state.playing) return;
+    if (state.last !== null) show(state.time + (now - state.last) / 1000);
+    state.last = now;
+    if (state.time >= DURATION) {{ pause(); return; }}
+    requestAnimationFrame(tick);
+  }}
+  function fromFragment() {{
+    var m = /(?:^|[#&])t=([^&]*)/.exec(window.location.hash);
+    if (!m) return false;
+    var t = m[1] === "end" ? DURATION : parseFloat(m[1]);
+    if (!isFinite(t)) return false;
+    pause(); show(t);
+    return true;
+  }}
+  playButton.addEventListener("click", function () {{ state.playing ? pause() : play(); }});
+  slider.addEventListener("input", function () {{ pause(); show(parseFloat(slider.value)); }});
+  window.addEventListener("hashchange", fromFragment);
+  fromFragment() || show(0);
+  // For scripts and tests: the state, and a promise that resolves once a frame has been drawn.
+  window.planView = {{
+    duration: DURATION, steps: STEPS, play: play, pause: pause, seek: show,
+    time: function () {{ return state.time; }},
+    rendered: function () {{
+      return new Promise(function (done) {{ requestAnimationFrame(function () {{ requestAnimationFrame(done); }}); }});
+    }}
+  }};
+  document.body.dataset.ready = "true";
+}})();
+</script>
+</body>
+</html>
+"""
+
+
+def _html(title: str, packed: list[bytes], duration: float, steps: list[dict]) -> str:
+    commands = json.dumps([base64.b64encode(p).decode("ascii") for p in packed], separators=(",", ":"))
+    return _PAGE.format(title=html.escape(title), duration=f"{duration:.4f}", viewer_js=_viewer_js(),
+                        commands=commands, steps=json.dumps(steps, separators=(",", ":")))
