@@ -3,8 +3,9 @@
 Starts `planner_node` as a subprocess (localhost discovery, a ROS domain of its own), replays the
 task's bundled bag onto the demonstration topic with `bag_play`, calls ~/plan (demo_guided, the
 demonstration from the topic, wait true), prints the result, writes the trajectory
-(results/demo/trajectory.json and .yaml) and a picture of the plan (results/demo/plan.png), then
-stops the node with SIGINT. Without the bag it plans with the keypoint planner from the task's own
+(results/demo/trajectory.json and .yaml), a picture of the plan (results/demo/plan.png) and the
+node's 3-D page of it (its `view_dir` parameter, renamed results/demo/plan.html), then stops the
+node with SIGINT. Without the bag it plans with the keypoint planner from the task's own
 placements, and says so.
 """
 
@@ -23,6 +24,7 @@ DEFAULT_TASK = "shelf_1"
 FRAMES_TOPIC = "/demonstration/frames"
 NODE_NAME = "planner_node"
 MAX_REPLAY_S = 30.0   # a longer bag is replayed faster so that the demo stays short
+VIEW_WAIT_S = 30.0    # the node writes its page after answering (about 2 s for a shelf plan)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -177,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
         node = subprocess.Popen(
             [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args",
              "-r", f"__node:={NODE_NAME}", "-p", f"task:={args.task}", "-p", f"planner:={planner}",
-             "-p", f"demonstration_topic:={FRAMES_TOPIC}"],
+             "-p", f"demonstration_topic:={FRAMES_TOPIC}", "-p", f"view_dir:={out.resolve()}"],
             env=env, stdout=log, stderr=subprocess.STDOUT)
     try:
         return _run_with_node(args, node, log_path, task, robot, pose_id, bag, planner, env, out, t_start)
@@ -261,4 +263,14 @@ def _run_with_node(args: argparse.Namespace, node: subprocess.Popen, log_path: P
              f"path length {result.path_length:.2f}, {result.num_grasps} grasp(s)")
     draw_plan(scene, trajectory_positions(result.trajectory), result.steps, out / "plan.png", title)
     print(f"demo: wrote {out / 'trajectory.json'}, {out / 'trajectory.yaml'}, {out / 'plan.png'}")
+    page = out / f"job_{response.job_id}.html"
+    deadline = time.monotonic() + VIEW_WAIT_S
+    while not page.exists() and node.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not page.exists():
+        print(f"demo: error: the node wrote no 3-D page {page} (see {log_path})", file=sys.stderr)
+        return 1
+    page.replace(out / "plan.html")
+    print(f"demo: wrote {out / 'plan.html'} ({(out / 'plan.html').stat().st_size / 1e6:.2f} MB, the node's "
+          f"3-D page; open it in a browser, plan.html#t=end for the last pose)")
     return 0

@@ -21,6 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object (no path)")
     parser.add_argument("--save-path", default=None, help="write the full path as JSON to this file")
     parser.add_argument("--save-trajectory", default=None, help="write the timed trajectory as JSON")
+    parser.add_argument("--view", default=None, metavar="PLAN.html",
+                        help="write the solved path as a self-contained, animated 3-D page")
 
 
 def parse_params(items: list[str]) -> dict[str, str]:
@@ -80,4 +82,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(outcome.summary()))
     else:
         print_summary(outcome)
+    if args.view and outcome.path is not None:
+        from demo_planner_ros.commands.view import describe
+        from demo_planner_ros.visualization.plan_page import write_plan_page
+
+        demonstration = None
+        if args.demonstration:   # drawn too when named; the task's own bag is not
+            from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+
+            demonstration = read_demonstration_bag(args.demonstration).demonstration
+        info = write_plan_page(outcome.path, args.view, demonstration)
+        if not args.json:
+            print(describe(info))
     return 0 if outcome.success else 1

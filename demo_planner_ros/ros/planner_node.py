@@ -153,6 +153,10 @@ class PlannerNode(Node):
 
     def _setup(self) -> None:
         self.config = self._declare_parameters()
+        self._view_dir = self.declare_parameter("view_dir", "", ParameterDescriptor(
+            name="view_dir", type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="Folder for one self-contained 3-D HTML page per solved job (job_<id>.html); "
+                        "empty = none.")).value
         cfg = self.config
         try:
             self.task: Task = load_task(cfg.task)
@@ -435,6 +439,14 @@ class PlannerNode(Node):
         job.done.set()   # a wait=true caller answers now; markers (FK over the path) can follow
         if result.success:
             self._publish_path_markers(job, result, stamp)
+            if self._view_dir:
+                from demo_planner_ros.visualization.plan_page import write_job_page
+
+                page, why_not = write_job_page(job.outcome.path, self._view_dir, f"job_{job.id}")
+                if page is None:
+                    self.get_logger().warning(f"job {job.id}: no 3-D page ({why_not})")
+                else:
+                    self.get_logger().info(f"job {job.id}: 3-D page {page}")
         self.get_logger().info(
             f"job {job.id} {'solved' if result.success else 'failed'}: {result.message} "
             f"({result.planning_time:.2f} s, {result.iterations} iterations, {result.num_trees} trees)")

@@ -426,3 +426,15 @@ def _html(title: str, packed: list[bytes], duration: float, steps: list[dict]) -
     commands = json.dumps([base64.b64encode(p).decode("ascii") for p in packed], separators=(",", ":"))
     return _PAGE.format(title=html.escape(title), duration=f"{duration:.4f}", viewer_js=_viewer_js(),
                         commands=commands, steps=json.dumps(steps, separators=(",", ":")))
+
+
+def write_job_page(path: ManipulationPath | None, directory: str | Path, name: str) -> tuple[Path | None, str]:
+    """For the planner node: write `directory/name.html`; never raises (a page must not fail a job).
+    Returns (the file, "") or (None, why not)."""
+    if path is None:
+        return None, "the outcome has no path"
+    try:
+        info = write_plan_page(path, Path(directory) / f"{name}.html")
+    except Exception as exc:  # noqa: BLE001 -- any failure is reported, never raised into the node
+        return None, f"{type(exc).__name__}: {exc}"
+    return info.out, ""
