@@ -345,8 +345,9 @@ def noise_markdown(records: list[dict[str, Any]], figure: str) -> str:
             + f"\n\n![noise]({figure})\n")
 
 
-def make_report(results_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """Write the figures and report.md for a sweep folder (or a results.jsonl). Returns the files."""
+def make_report(results_dir: str | Path, out_dir: str | Path | None = None, views: bool = True) -> list[Path]:
+    """Write the figures, report.md and report.html for a sweep folder (or a results.jsonl); with
+    `views`, also a 3-D page of one solved run per cell (`write_cell_views`). Returns the files."""
     results_dir = Path(results_dir)
     records = read_results(results_dir)
     if not records:
@@ -363,6 +364,9 @@ def make_report(results_dir: str | Path, out_dir: str | Path | None = None) -> l
     figures = plot_summary(records, out) + plot_per_pose(records, out)
     md = out / "report.md"
     md.write_text(markdown_report(records, [f.name for f in figures]))
+    views = write_cell_views(records, out / VIEWS_DIR) if views else {}
+    page = out / "report.html"
+    page.write_text(html_report(records, [f.name for f in figures], views))
     def clean(v: Any) -> Any:   # strict JSON: NaN/inf -> null
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items()}
@@ -371,7 +375,95 @@ def make_report(results_dir: str | Path, out_dir: str | Path | None = None) -> l
     (out / "cells.json").write_text(json.dumps(
         [clean({"task": t, "robot": r, "planner": p, **vars(s)}) for (t, r, p), s in cells(records).items()],
         indent=1))
-    return figures + [md, out / "cells.json"]
+    return figures + [md, page, out / "cells.json"] + [out / VIEWS_DIR / f for f in views.values()]
+
+
+# --- report.html and its 3-D pages -------------------------------------------------------------------
+
+VIEWS_DIR = "views"
+
+
+def _cell_file(task: str, robot: str, planner: str) -> str:
+    return "".join(c if c.isalnum() or c in "_-" else "_" for c in f"{Path(task).stem}_{robot}_{planner}") + ".html"
+
+
+def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple[str, str, str], str]:
+    """One 3-D page per cell of our planners: its first solved run (lowest pose, then seed) planned
+    again. Records hold no path, so the run is repeated with its seed, parameters and time limit and
+    at most its recorded iterations: the planner is deterministic given the seed, so it solves again
+    at that count or the cell gets no page (said on stdout). HPP cells get none (its paths are not
+    ours to re-create). Returns cell -> file name in out_dir."""
+    from demo_planner_ros.planning.planner import plan
+    from demo_planner_ros.visualization.plan_page import write_plan_page
+
+    out: dict[tuple[str, str, str], str] = {}
+    for cell, runs in group(records, ("task", "robot", "planner")).items():
+        task, robot, planner = cell
+        solved = sorted((r for r in runs if r.get("success")),
+                        key=lambda r: (r.get("robot_pose_id", 0), r.get("seed", 0)))
+        if planner not in OURS or not solved:
+            continue
+        r = solved[0]
+        label = f"{task} {robot} {planner} pose {r.get('robot_pose_id', 0)} seed {r.get('seed', 0)}"
+        try:
+            outcome = plan(task, robot=robot, robot_pose_id=int(r.get("robot_pose_id", 0)), planner=planner,
+                           seed=int(r.get("seed", 0)), max_planning_time=float(r.get("max_time") or 60.0),
+                           max_iterations=max(1, int(r.get("iterations", 0))), params=r.get("params") or None)
+        except ValueError as exc:
+            print(f"report: no 3-D page for {label}: {exc}")
+            continue
+        if not outcome.success or outcome.path is None:
+            print(f"report: no 3-D page for {label}: planned again it did not solve ({outcome.message})")
+            continue
+        name = _cell_file(task, robot, planner)
+        write_plan_page(outcome.path, out_dir / name, title=label)
+        out[cell] = name
+    return out
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    import html
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def html_report(records: list[dict[str, Any]], figures: list[str], views: dict[tuple[str, str, str], str],
+                title: str = "Benchmark report") -> str:
+    """report.md's tables and figures as one HTML page, with a 3-D page link per cell."""
+    import html
+
+    stats = cells(records)
+    rows = []
+    for cell, s in stats.items():
+        failures = ", ".join(f"{n} {k}" for k, n in sorted(s.failures.items()))
+        view = views.get(cell)
+        link = f'<a href="{VIEWS_DIR}/{html.escape(view)}">3-D</a>' if view else "-"
+        rows.append([html.escape(v) for v in cell] + [
+            str(s.runs), fmt(100 * s.success_rate, 0, " %"), fmt(s.median_time), fmt(s.p90_time),
+            fmt(s.median_iterations, 0), fmt(s.median_path_length), html.escape(failures or "-"), link])
+    parts = [f"<h1>{html.escape(title)}</h1>",
+             f"<p>{len(records)} runs. Planning time and iterations are over all runs (a failed run counts with "
+             "the time it used); path length over solved runs only. Times in seconds. Iterations of hpp are its "
+             "roadmap's node count. <em>3-D</em>: the first solved run of the cell, planned again, as an "
+             "animated page.</p>",
+             _html_table(["task", "robot", "planner", "runs", "success", "median time", "p90 time",
+                          "median iterations", "median path length", "not answered", "view"], rows)]
+    ratios = hpp_ratios(stats)
+    if ratios:
+        parts += ["<h2>HPP vs ours</h2>",
+                  "<p>success ratio = success rate ours / HPP; time ratio = median planning time HPP / ours "
+                  "(&gt; 1: ours is faster).</p>",
+                  _html_table(["task", "robot", "ours", "success ratio", "time ratio"],
+                              [[html.escape(c) for c in row] for row in ratios])]
+    if figures:
+        parts += ["<h2>Figures</h2>"] + [f'<p><img src="{html.escape(f)}" alt="{html.escape(Path(f).stem)}"></p>'
+                                         for f in figures]
+    style = ("body{font:14px sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse}"
+             "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}img{max-width:100%}")
+    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+            f"<style>{style}</style></head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
 
 
 # --- planner table (`demo-planner bench-planner`) ----------------------------------------------------

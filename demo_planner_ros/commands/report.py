@@ -1,4 +1,5 @@
-"""`demo-planner report DIR`: the thesis's figures (PNG) and a Markdown table of a sweep's results.
+"""`demo-planner report DIR`: the thesis's figures (PNG), a Markdown table of a sweep's results, and
+report.html (the same with a 3-D page of one solved run per cell, planned again; --no-views skips it).
 
 With --noise-sweep it first runs (through the benchmark runner, records in DIR/results.jsonl) the grid
 of demonstration noise values of the thesis's section 5.1 for demo_guided, then draws it as heat maps.
@@ -13,7 +14,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from demo_planner_ros.commands.bench import add_sweep_arguments
 
     parser.add_argument("dir", help="sweep folder holding results.jsonl (or a results.jsonl file)")
-    parser.add_argument("--out", dest="report_out", default=None, help="figures and report.md (default DIR/report)")
+    parser.add_argument("--out", dest="report_out", default=None,
+                        help="figures, report.md and report.html (default DIR/report)")
+    parser.add_argument("--no-views", action="store_true",
+                        help="no 3-D pages in report.html (they re-plan one solved run per cell)")
     noise = parser.add_argument_group("noise sweep (runs demo_guided over a noise grid, records in DIR)")
     noise.add_argument("--noise-sweep", action="store_true", help="run the noise grid first, then draw it")
     noise.add_argument("--translations", default="0,0.05,0.1,0.2,0.4",
@@ -80,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         run_noise_sweep(args)
         if args.dry_run:
             return 0
-    files = make_report(args.dir, args.report_out)
+    files = make_report(args.dir, args.report_out, views=not args.no_views)
     for f in files:
         print(f)
     return 0

@@ -101,10 +101,21 @@ def _held_handles(path: ManipulationPath) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------ commands
+def _import_meshcat() -> None:
+    """Import meshcat once without its import-time DeprecationWarning (its zmq server module, unused
+    here, imports a pyzmq API deprecated since pyzmq 17)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat  # noqa: F401
+
+
 class _Commands:
     """meshcat scene commands, msgpack-encoded in the order the page replays them."""
 
     def __init__(self) -> None:
+        _import_meshcat()
         import meshcat.geometry as g
 
         self.g = g
