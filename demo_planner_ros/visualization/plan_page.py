@@ -265,6 +265,7 @@ def load_path_scene(path: ManipulationPath, task_path: str | None = None):
 
 
 def render_page(path: ManipulationPath, scene, demonstration=None, title: str | None = None) -> tuple[str, dict]:
+    _import_meshcat()
     from meshcat.commands import SetAnimation
 
     timeline = path_timeline(path, scene)
