@@ -424,6 +424,20 @@ _PAGE = """<!DOCTYPE html>
     time: function () {{ return state.time; }},
     rendered: function () {{
       return new Promise(function (done) {{ requestAnimationFrame(function () {{ requestAnimationFrame(done); }}); }});
+    }},
+    // Pixel box [x0, y0, x1, y1] of a scene node (e.g. "plan/robot") on the canvas as drawn now.
+    screenBox: function (name) {{
+      var THREE = MeshCat.THREE, node = viewer.scene_tree.find(name.split("/")).object;
+      node.updateWorldMatrix(true, true);
+      var box = new THREE.Box3().setFromObject(node), canvas = viewer.renderer.domElement;
+      var w = canvas.clientWidth, h = canvas.clientHeight, out = [Infinity, Infinity, -Infinity, -Infinity];
+      [box.min.x, box.max.x].forEach(function (x) {{ [box.min.y, box.max.y].forEach(function (y) {{
+        [box.min.z, box.max.z].forEach(function (z) {{
+          var p = new THREE.Vector3(x, y, z).project(viewer.camera);
+          var px = (p.x + 1) / 2 * w, py = (1 - p.y) / 2 * h;
+          out = [Math.min(out[0], px), Math.min(out[1], py), Math.max(out[2], px), Math.max(out[3], py)];
+        }}); }}); }});
+      return out.map(function (v, i) {{ return Math.max(0, Math.min(i % 2 ? h : w, Math.round(v))); }});
     }}
   }};
   document.body.dataset.ready = "true";
