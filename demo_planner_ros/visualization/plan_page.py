@@ -65,9 +65,8 @@ class PageInfo:
 def path_timeline(path: ManipulationPath, scene) -> Timeline:
     """Waypoint times (module docstring) and configurations with the fingers as the plan holds them."""
     robot = scene.robot
+    _check_waypoints(path, robot.model.nq, robot.spec.name)
     q = path.configurations()
-    if q.ndim != 2 or q.shape[1] != robot.model.nq or len(q) == 0:
-        raise ValueError(f"path: waypoints need {robot.model.nq} joint values each for robot {robot.spec.name}")
     fingers = list(robot.finger_q_indices)
     arm = np.ones(robot.model.nq, dtype=bool)
     arm[fingers] = False
@@ -87,6 +86,23 @@ def path_timeline(path: ManipulationPath, scene) -> Timeline:
         times[k] = times[k - 1] + dt
     poses = np.array([w["objects"] for w in path.waypoints], dtype=float).reshape(len(q), len(path.object_ids), 7)
     return Timeline(times, q, poses)
+
+
+def _check_waypoints(path: ManipulationPath, nq: int, robot: str) -> None:
+    """A clear error naming the first malformed waypoint (a hand-edited or truncated file)."""
+    k_objects = len(path.object_ids)
+    for k, w in enumerate(path.waypoints):
+        try:
+            q = np.asarray(w["q"], dtype=float)
+            objects = np.asarray(w["objects"], dtype=float)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"path: waypoint {k} is malformed ({type(exc).__name__}: {exc})") from None
+        if q.shape != (nq,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"path: waypoint {k} needs {nq} finite joint values for robot {robot}, "
+                             f"got {q.size}")
+        if objects.shape != (k_objects, 7) or not np.all(np.isfinite(objects)):
+            raise ValueError(f"path: waypoint {k} needs a pose (x y z qx qy qz qw) for each of the "
+                             f"{k_objects} objects {', '.join(path.object_ids)}")
 
 
 def _held_handles(path: ManipulationPath) -> list[str]:
