@@ -436,7 +436,11 @@ _PAGE = """<!DOCTYPE html>
   fromFragment() || show(0);
   // For scripts and tests: the state, and a promise that resolves once a frame has been drawn.
   window.planView = {{
-    duration: DURATION, steps: STEPS, play: play, pause: pause, seek: show,
+    duration: DURATION, steps: STEPS, play: play, pause: pause, seek: show, viewer: viewer,
+    // Show or hide a scene node, e.g. setVisible("plan/objects", false).
+    setVisible: function (name, visible) {{
+      viewer.scene_tree.find(name.split("/")).object.visible = visible; viewer.set_dirty();
+    }},
     time: function () {{ return state.time; }},
     rendered: function () {{
       return new Promise(function (done) {{ requestAnimationFrame(function () {{ requestAnimationFrame(done); }}); }});
