@@ -31,6 +31,12 @@ from demo_planner_ros.visualization.meshes import TriangleMesh, robot_visuals, s
 FINGER_MOTION_S = 0.5         # as TimingParams.finger_motion_time
 MIN_SEGMENT_S = 0.01          # a zero-length motion still gets a keyframe of its own
 TRAIL_POINTS = 400            # demonstration trajectories are thinned to this many points per object
+# Keyframes dropped while the viewer's interpolation stays this close (invisible at any zoom that
+# shows the robot). With single-precision packing they cut a 122 s waiter page (kmr_iiwa, 2622
+# waypoints) from 10.9 MB to 4.7 MB and a shelf_3 page from 2.7 MB to 1.9 MB.
+KEYFRAME_POSITION_TOL = 5e-4  # m
+KEYFRAME_ANGLE_TOL = 3e-3     # rad
+MAX_KEYFRAME_GAP = 200        # waypoints: bounds the greedy search's cost
 
 COLORS = {                    # 0xRRGGBB per kind of thing shown
     "furniture": 0xA07850, "robot_base_box": 0x707070, "object": 0xE08C1A,
@@ -141,7 +147,8 @@ class _Commands:
     def send(self, command) -> None:
         import umsgpack
 
-        self.packed.append(umsgpack.packb(command.lower()))
+        # Single-precision floats: keyframes are most of the page, and float32 is what WebGL draws.
+        self.packed.append(umsgpack.packb(command.lower(), force_float_precision="single"))
 
     def mesh(self, path: str, mesh: TriangleMesh, color: int, opacity: float = 1.0) -> None:
         from meshcat.commands import SetObject
@@ -196,22 +203,58 @@ def _object_tracks(path: ManipulationPath, timeline: Timeline) -> dict[str, np.n
             for i, oid in enumerate(path.object_ids)}
 
 
+def _slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Quaternions (x y z w) between q0 and q1 at fractions s, as three.js interpolates them."""
+    dot = float(np.dot(q0, q1))
+    if dot < 0:
+        q1, dot = -q1, -dot
+    angle = np.arccos(min(1.0, dot))
+    if angle < 1e-9:
+        return np.repeat(q0[None], len(s), axis=0)
+    w0, w1 = np.sin((1 - s) * angle) / np.sin(angle), np.sin(s * angle) / np.sin(angle)
+    return w0[:, None] * q0 + w1[:, None] * q1
+
+
+def keyframe_indices(times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray) -> list[int]:
+    """The waypoints a node's clip needs: a keyframe is dropped when interpolating its neighbours (as
+    the viewer does: positions linearly, rotations by slerp, in time) puts the node within
+    KEYFRAME_POSITION_TOL and KEYFRAME_ANGLE_TOL of it. Greedy: each kept keyframe reaches as far
+    as it can, at most MAX_KEYFRAME_GAP waypoints."""
+    n = len(times)
+    keep, a, k = [0], 0, 2
+    while k < n:
+        j = np.arange(a + 1, k)
+        s = (times[j] - times[a]) / max(times[k] - times[a], 1e-12)
+        position_error = np.linalg.norm(positions[a] + s[:, None] * (positions[k] - positions[a]) - positions[j], axis=1)
+        dots = np.abs(np.einsum("ij,ij->i", _slerp(quaternions[a], quaternions[k], s), quaternions[j]))
+        angle_error = 2 * np.arccos(np.clip(dots, 0.0, 1.0))
+        if (position_error.max() > KEYFRAME_POSITION_TOL or angle_error.max() > KEYFRAME_ANGLE_TOL
+                or k - a > MAX_KEYFRAME_GAP):
+            keep.append(k - 1)
+            a, k = k - 1, k + 1
+        else:
+            k += 1
+    if n > 1:
+        keep.append(n - 1)
+    return keep
+
+
 def _animation(tracks: dict[str, np.ndarray], times: np.ndarray):
-    """One meshcat clip per node; runs of unchanged poses keep only their first and last keyframe."""
-    from meshcat.animation import Animation, AnimationClip, js_position, js_quaternion
+    """One meshcat clip per node, with the keyframes `keyframe_indices` keeps."""
+    from meshcat.animation import Animation, AnimationClip
     from meshcat.path import Path as MeshcatPath
+    from scipy.spatial.transform import Rotation
 
     animation = Animation(default_framerate=1)   # keyframe "frames" are seconds
     keyframes = 0
     for node, poses in tracks.items():
-        change = np.any(np.abs(np.diff(poses, axis=0)) > 1e-7, axis=(1, 2))
-        keep = np.ones(len(poses), dtype=bool)
-        keep[1:-1] = change[:-1] | change[1:]
+        positions = poses[:, :3, 3]
+        quaternions = Rotation.from_matrix(poses[:, :3, :3]).as_quat()   # x y z w, three.js order
         clip = AnimationClip(fps=1)
-        for k in np.flatnonzero(keep):
+        for k in keyframe_indices(times, positions, quaternions):
             t = round(float(times[k]), 4)
-            clip.set_property(t, "position", "vector3", [round(float(x), 5) for x in js_position(poses[k])])
-            clip.set_property(t, "quaternion", "quaternion", [round(float(x), 6) for x in js_quaternion(poses[k])])
+            clip.set_property(t, "position", "vector3", [float(x) for x in positions[k]])
+            clip.set_property(t, "quaternion", "quaternion", [float(x) for x in quaternions[k]])
             keyframes += 1
         animation.clips[MeshcatPath(tuple(node.strip("/").split("/")))] = clip
     return animation, keyframes
@@ -257,8 +300,8 @@ def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
     side = np.array([-away[1], away[0], 0.0])
     # From the robot's side and a little behind, above the table: robot and furniture both in view.
     direction = 0.75 * side - 0.35 * away + np.array([0.0, 0.0, 0.55])
-    # At 0.95 extent the whole box fits meshcat's 75 degree field of view at a 3:2 aspect.
-    eye = 0.95 * extent * direction / np.linalg.norm(direction)
+    # At 0.8 extent the furniture and the gripper path fit meshcat's 75 degree field of view at a 3:2 aspect.
+    eye = 0.8 * extent * direction / np.linalg.norm(direction)
     commands.property("Background", "top_color", [1.0, 1.0, 1.0])
     commands.property("Background", "bottom_color", [0.78, 0.82, 0.88])
     commands.property("Axes", "visible", False)
