@@ -2,7 +2,8 @@
 
 The page is meshcat's three.js viewer (its `main.min.js`, embedded) fed with meshcat's own scene
 commands (msgpack, base64 in the page): furniture, objects and robot meshes, and one animation clip
-per moving node with a keyframe per path waypoint. A small control bar (play/pause, time slider)
+per moving node with keyframes at the path's waypoints (those interpolation cannot stand in for,
+`keyframe_indices`). A small control bar (play/pause, time slider)
 drives the clips' time; `page.html#t=2.5` or `#t=end` opens the page at that time. Nothing is
 fetched: no server, no network.
 
@@ -133,6 +134,13 @@ def _import_meshcat() -> None:
         import meshcat  # noqa: F401
 
 
+def _node(path: str):
+    """meshcat's Path of a scene-tree node given as "a/b/c"."""
+    from meshcat.path import Path as MeshcatPath
+
+    return MeshcatPath(tuple(path.strip("/").split("/")))
+
+
 class _Commands:
     """meshcat scene commands, msgpack-encoded in the order the page replays them."""
 
@@ -152,32 +160,29 @@ class _Commands:
 
     def mesh(self, path: str, mesh: TriangleMesh, color: int, opacity: float = 1.0) -> None:
         from meshcat.commands import SetObject
-        from meshcat.path import Path as MeshcatPath
 
         geometry = self.g.TriangularMeshGeometry(mesh.vertices, mesh.faces)
+        # Flat shading for the few-faced hulls (boxes keep sharp edges), smooth for robot meshes.
         material = self.g.MeshLambertMaterial(color=color, opacity=opacity, flatShading=mesh.num_faces < 200)
-        self.send(SetObject(geometry, material, MeshcatPath(tuple(path.strip("/").split("/")))))
+        self.send(SetObject(geometry, material, _node(path)))
         self.faces += mesh.num_faces
 
     def line(self, path: str, points: np.ndarray, color: int) -> None:
         from meshcat.commands import SetObject
-        from meshcat.path import Path as MeshcatPath
 
         geometry = self.g.PointsGeometry(np.asarray(points, dtype=np.float32).T)
         self.send(SetObject(self.g.Line(geometry, self.g.LineBasicMaterial(color=color, linewidth=2)),
-                            path=MeshcatPath(tuple(path.strip("/").split("/")))))
+                            path=_node(path)))
 
     def transform(self, path: str, pose: pin.SE3) -> None:
         from meshcat.commands import SetTransform
-        from meshcat.path import Path as MeshcatPath
 
-        self.send(SetTransform(pose.homogeneous, MeshcatPath(tuple(path.strip("/").split("/")))))
+        self.send(SetTransform(pose.homogeneous, _node(path)))
 
     def property(self, path: str, key: str, value) -> None:
         from meshcat.commands import SetProperty
-        from meshcat.path import Path as MeshcatPath
 
-        self.send(SetProperty(key, value, MeshcatPath(tuple(path.strip("/").split("/")))))
+        self.send(SetProperty(key, value, _node(path)))
 
 
 def _safe(name: str) -> str:
@@ -242,7 +247,6 @@ def keyframe_indices(times: np.ndarray, positions: np.ndarray, quaternions: np.n
 def _animation(tracks: dict[str, np.ndarray], times: np.ndarray):
     """One meshcat clip per node, with the keyframes `keyframe_indices` keeps."""
     from meshcat.animation import Animation, AnimationClip
-    from meshcat.path import Path as MeshcatPath
     from scipy.spatial.transform import Rotation
 
     animation = Animation(default_framerate=1)   # keyframe "frames" are seconds
@@ -256,7 +260,7 @@ def _animation(tracks: dict[str, np.ndarray], times: np.ndarray):
             clip.set_property(t, "position", "vector3", [float(x) for x in positions[k]])
             clip.set_property(t, "quaternion", "quaternion", [float(x) for x in quaternions[k]])
             keyframes += 1
-        animation.clips[MeshcatPath(tuple(node.strip("/").split("/")))] = clip
+        animation.clips[_node(node)] = clip
     return animation, keyframes
 
 
@@ -286,7 +290,8 @@ def _demonstration(commands: _Commands, demo, scene) -> None:
 
 
 def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
-    """Orbit target at the middle of the furniture and the gripper path, seen from the robot's side."""
+    """Orbit target at the middle of the furniture and the gripper path, seen from the robot's side;
+    a light background, no axes."""
     points = [gripper_points]
     for piece in scene.furniture:
         points += [s.placement.translation[None] for s in piece.shapes]
@@ -300,7 +305,8 @@ def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
     side = np.array([-away[1], away[0], 0.0])
     # From the robot's side and a little behind, above the table: robot and furniture both in view.
     direction = 0.75 * side - 0.35 * away + np.array([0.0, 0.0, 0.55])
-    # At 0.8 extent the furniture and the gripper path fit meshcat's 75 degree field of view at a 3:2 aspect.
+    # 0.8 extent away (meshcat's 75 degree field of view, 3:2 page): on the shelf_2, shelf_3 and
+    # waiter pages the furniture fills the view and the gripper path's top loop is barely cut.
     eye = 0.8 * extent * direction / np.linalg.norm(direction)
     commands.property("Background", "top_color", [1.0, 1.0, 1.0])
     commands.property("Background", "bottom_color", [0.78, 0.82, 0.88])
