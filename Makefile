@@ -4,6 +4,7 @@
 #   make test             setup, then pytest (PYTEST_ARGS="-k foo" to narrow)
 #   make demo             setup, then `demo-planner demo`
 #   make bench-collision  setup, then `demo-planner bench-collision`
+#   make bench-gtamp      setup, then the thesis's protocol on the real recordings (resumable), report
 
 SHELL := /bin/bash
 .SHELLFLAGS := -euo pipefail -c
@@ -29,7 +30,7 @@ INTERFACES := msg_schemas/CMakeLists.txt msg_schemas/package.xml \
 # The ROS wheels install a ROS prefix (share/, lib/, include/) into the venv itself.
 ROS_ENV := PATH="$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(VENV)" AMENT_PREFIX_PATH="$(VENV)"
 
-.PHONY: setup test demo bench-collision msgs clean-build
+.PHONY: setup test demo bench-collision bench-gtamp msgs clean-build
 
 setup: $(STAMPS)/requirements $(STAMPS)/msgs $(STAMPS)/editable
 
@@ -86,6 +87,20 @@ demo: setup
 
 bench-collision: setup
 	"$(VENV)/bin/demo-planner" bench-collision
+
+# The thesis's protocol on the five real recordings, into docs/results/gtamp (resumable: a sweep
+# stopped midway goes on where it was). GTAMP_WORKERS runs in parallel (2 cores here).
+GTAMP_OUT ?= docs/results/gtamp
+GTAMP_WORKERS ?= 2
+bench-gtamp: setup
+	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
+		--tasks gtamp_shelf_0,gtamp_shelf_1,gtamp_shelf_2,gtamp_tunnel_0 --robots panda,ur5,iiwa \
+		--planners demo_guided,keypoint,hpp --poses 0-9 --seeds 1-10 \
+		--planner-seeds keypoint=1-3 --planner-seeds hpp=1 --max-time 60
+	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
+		--tasks gtamp_waiter_0 --robots kmr_iiwa --planners demo_guided,keypoint --poses 0 --seeds 1-10 \
+		--max-time 300
+	"$(VENV)/bin/demo-planner" report "$(GTAMP_OUT)"
 
 clean-build:
 	rm -rf "$(ROOT)/build" "$(STAMPS)/msgs"

@@ -5,8 +5,8 @@ bags/gtamp_*.mcap (the GuidedTAMPBenchmark recordings, BSD 3-Clause: data/gtamp/
 Robots and base poses, per recording:
 - panda and ur5: the recording's pose files, every pose, ids aligned with the benchmark's;
 - iiwa: the benchmark has no pose file for it, so `sample_base_poses` draws 10 (seed 0) in the
-  bounding box (x, y, z) of the recording's own panda and ur5 poses, where the benchmark found the
-  task feasible for an arm of the same reach, with any yaw (theirs face every direction);
+  bounding box (x, y, z) of the recording's own panda and ur5 poses, widened by IIWA_REGION_MARGIN
+  in x and y, with any yaw (theirs face every direction);
 - kmr_iiwa: its pose file (the platform moves through its joints), for the waiter recording only.
 
 Usage: .venv/bin/python tools/import_gtamp_recordings.py [--only shelf_0,...] [--iiwa-count 10]
@@ -37,12 +37,19 @@ SETS = {
 }
 
 
+# In shelf_2 the standing mustard bottle is held only by its side handles, from one side: in the
+# panda/ur5 box alone 1 of 1500 iiwa candidates passed the check (measured), most of the benchmark's
+# own poses fail it too (its X handles are out of the panda's reach from 8 of 11).
+IIWA_REGION_MARGIN = 0.25  # m
+
+
 def iiwa_region(task) -> dict[str, list[float]]:
-    """Bounding box of the task's panda and ur5 base positions, any yaw."""
+    """Bounding box of the task's panda and ur5 base positions, widened in x and y; any yaw."""
     poses = [p for r in ("panda", "ur5") for p in task.robots.get(r, [])]
     xyz = np.array([p.translation for p in poses])
-    return {"x": [float(xyz[:, 0].min()), float(xyz[:, 0].max())],
-            "y": [float(xyz[:, 1].min()), float(xyz[:, 1].max())],
+    m = IIWA_REGION_MARGIN
+    return {"x": [float(xyz[:, 0].min()) - m, float(xyz[:, 0].max()) + m],
+            "y": [float(xyz[:, 1].min()) - m, float(xyz[:, 1].max()) + m],
             "z": [float(xyz[:, 2].min()), float(xyz[:, 2].max())],
             "yaw": [-math.pi, math.pi]}
 
@@ -52,7 +59,7 @@ def main() -> int:
     parser.add_argument("--only", default=",".join(SETS), help="comma-separated recordings")
     parser.add_argument("--iiwa-count", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-candidates", type=int, default=1500,
+    parser.add_argument("--max-candidates", type=int, default=3000,
                         help="iiwa base-pose candidates drawn at most (shelf_1: 8 of the first 400 pass)")
     args = parser.parse_args()
     for recording in args.only.split(","):
