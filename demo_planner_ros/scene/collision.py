@@ -87,16 +87,17 @@ class StateValidityChecker:
 
     robot_model / robot_collision: the robot (`scene.robots.Robot`) kinematics and its collision model
     with self-collision pairs. furniture: fixed bodies. objects: id -> (geometry, attachment).
-    held: id of the object in the gripper (exempt from the hand and finger geometries), or None.
-    supports: object id -> the furniture body (or "robot_platform") it rests on: never checked
-    against each other, they touch by construction.
+
+    Nothing is exempt, as in the benchmark's checker (facts 7.1): a held object is checked against
+    the hand and the fingers (they stay open around it), a resting object against its support
+    (placements float 1 mm above it, objects.DEFAULT_GAP). Only the fixed robot base is not checked
+    against furniture, and robot self-pairs follow the SRDF.
     """
 
     def __init__(self, robot_model: pin.Model, robot_collision: pin.GeometryModel,
-                 hand_geometry_ids: tuple[int, ...], base_geometry_ids: tuple[int, ...],
-                 platform_geometry_ids: tuple[int, ...],
+                 base_geometry_ids: tuple[int, ...],
                  furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]],
-                 held: str | None, supports: dict[str, str], num_threads: int = 1):
+                 num_threads: int = 1):
         self.model = robot_model
         self.num_threads = num_threads
         gm = pin.GeometryModel()
@@ -144,20 +145,13 @@ class StateValidityChecker:
                     add(r, f, False)
         for name, oids in object_ids.items():
             attachment = objects[name][1]
-            support = supports.get(name)
             for o in oids:
                 for r in robot_ids:
-                    if name == held and r in hand_geometry_ids:
-                        continue
-                    if support == "robot_platform" and r in platform_geometry_ids:
-                        continue
                     if attachment.static and r in base_geometry_ids:
                         static_pairs.append((r, o))
                         continue
                     add(r, o, False)
-                for fname, fids in furniture_ids.items():
-                    if fname == support:
-                        continue
+                for fids in furniture_ids.values():
                     for f in fids:
                         add(o, f, attachment.static)
             for other, other_ids in object_ids.items():

@@ -73,16 +73,11 @@ class Scene:
         self._data = self.robot.model.createData()
         platform = self.robot.spec.platform_link
         self._platform_frame = self.robot.model.getFrameId(platform) if platform else None
-        # Geometries of the platform link: objects resting on the tray touch them by construction.
-        self._platform_geometry_ids: tuple[int, ...] = ()
         # q indices of the mobile base (the joints that carry the platform), empty for fixed robots.
         self.base_q_indices = np.zeros(0, dtype=int)
         if self._platform_frame is not None:
             joint = self.robot.model.frames[self._platform_frame].parentJoint
             self.base_q_indices = np.array([self.robot.model.idx_qs[j] for j in range(1, joint + 1)], dtype=int)
-            self._platform_geometry_ids = tuple(
-                i for i, g in enumerate(self.robot.collision_model.geometryObjects)
-                if g.parentJoint == joint)
         gripper_frame = self.robot.model.frames[self.robot.gripper_frame_id]
         self._gripper_joint = gripper_frame.parentJoint
         self._joint_M_gripper = gripper_frame.placement
@@ -170,27 +165,19 @@ class Scene:
         """The checkers built so far (their `seconds` and `checks` feed the planner's profile)."""
         return list(self._checkers.values())
 
-    def checker_for(self, placements: dict[str, Placement], grasp: Grasp | None = None,
-                    exempt_supports: bool = True) -> StateValidityChecker:
+    def checker_for(self, placements: dict[str, Placement], grasp: Grasp | None = None) -> StateValidityChecker:
         """Validity checker for objects resting at `placements` (one possibly held instead).
 
-        exempt_supports=False also checks each resting object against its own support (a path
-        checker's strict view: placed objects float 1 mm above their support, so it must pass)."""
+        The planner and `validate` check the same pairs: nothing is exempt (see StateValidityChecker)."""
         objects = {}
-        supports = {}
         for oid, placement in placements.items():
             if grasp is not None and oid == grasp.object_id:
                 objects[oid] = (self._object_bodies[oid], self.grasp_attachment(grasp.handle))
             else:
                 objects[oid] = (self._object_bodies[oid], self._attachment(placement))
-                # The tray's top is 1 mm above its contact plane: resting there always touches it.
-                if exempt_supports or placement.on_robot:
-                    supports[oid] = placement.support
         return StateValidityChecker(
-            self.robot.model, self.robot.collision_model, self.robot.hand_geometry_ids,
-            self.robot.base_geometry_ids, self._platform_geometry_ids,
-            self._furniture_bodies, objects, grasp.object_id if grasp else None, supports,
-            num_threads=self.num_threads)
+            self.robot.model, self.robot.collision_model, self.robot.base_geometry_ids,
+            self._furniture_bodies, objects, num_threads=self.num_threads)
 
     def configuration_collisions(self, stage_index: int, q: np.ndarray,
                                  grasp: Grasp | None = None) -> list[tuple[str, str]]:
