@@ -8,15 +8,19 @@ import argparse
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path_file", help="path JSON written by `demo-planner plan --save-path`")
     parser.add_argument("--task", default=None, help="task YAML to check against (default: the path's task)")
-    parser.add_argument("--resolution", type=float, default=0.005, help="rad per joint between checks")
+    parser.add_argument("--resolution", type=float, default=None,
+                        help="rad per joint between checks (default: the planner's own, "
+                             "ValidationParams.resolution in planning/validation.py)")
 
 
 def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.planning.path import ManipulationPath
     from demo_planner_ros.planning.validation import ValidationParams, validate_path
 
+    # A non-positive or NaN resolution is a ValueError: one clear line, exit 2.
+    params = ValidationParams() if args.resolution is None else ValidationParams(resolution=args.resolution)
     path = ManipulationPath.load(args.path_file)
-    report = validate_path(path, ValidationParams(resolution=args.resolution), task_path=args.task)
+    report = validate_path(path, params, task=args.task)
     for problem in report.problems:
         print(problem)
     if report.valid:

@@ -1,34 +1,67 @@
-"""An independent re-check of a saved path (`demo-planner validate FILE`).
+"""An independent re-check of a path (`demo-planner validate FILE`, and every path `plan()` reports
+as solved).
 
-It trusts nothing the planner computed but the waypoints: it rebuilds the scene from the task file,
-then checks at a fine resolution that nothing collides, the held object stays rigid in the gripper on
-one of its handles, resting objects do not move, the robot starts and ends at its start configuration
-and the objects start and end at the task's first and last placements.
+It trusts nothing the planner computed but the waypoints: it rebuilds the scene from the task, then
+applies every rule of the GuidedTAMPBenchmark path checker (facts sheet 7.4), each problem naming
+its rule, the waypoint and the object:
+
+- start/goal placement (rule 2): at the first and last waypoint every object is at the task's first
+  and last placement, relative transform identity within SE3 precision 1e-3 (each translation
+  component <= 1 mm, each rotation-matrix entry within 1e-3);
+- start/goal configuration (rule 3): the robot is within 1e-4 of the task's start q at both ends,
+  finger joints included;
+- collision (rule 4): every checked configuration is collision-free, with no exemption: not the
+  held object against the hand, not a resting object against its support;
+- grasped or placed (rule 5): every object is grasped (gripper on a usable handle, |log6| < 1e-3)
+  or placed (benchmark placement test, objects.is_placed) at every checked configuration;
+- placed objects do not move (rule 6, its intent rather than its code): an object resting in both
+  of two consecutive samples does not move (relative to its support when it rides on the robot).
+
+Our sampling is finer than the benchmark's (it samples t in steps of 0.003 of the whole path):
+joint motions are checked every `resolution` rad. Between two waypoints of one state a resting
+object stays where it is and the held one is carried rigidly on its handle, so rules 5 and 6 hold at
+every sample of a segment once they hold at its two waypoints; they are checked there.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import pose_distance, se3_from_xyzquat
+from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.scene.collision import interpolate
+from demo_planner_ros.scene.objects import placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
-from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, load_task
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 
 
-@dataclass
+@dataclass(frozen=True)
 class ValidationParams:
-    resolution: float = 0.005          # rad per joint between checked configurations
+    """The one set of checker parameters: `demo-planner validate`, `plan()` and the HPP baseline use
+    these defaults, and the planner checks its motions at `resolution` between waypoints
+    `max_waypoint_step` apart, so that what it returns passes."""
+
+    resolution: float = 0.005          # rad (m for prismatic joints) per joint between checked configurations
     max_waypoint_step: float = 0.05    # rad per joint between saved waypoints
-    q_tolerance: float = 1e-4          # start/goal robot configuration (benchmark's rule)
-    rigid_tolerance: float = 1e-3      # |log6| of held object vs gripper handle, resting motion
-    # Start/goal objects vs the task's placements: a demonstration's placements are estimates.
-    placement_translation_tolerance: float = 0.02
-    placement_rotation_tolerance: float = 0.1
+    q_tolerance: float = 1e-4          # rule 3: Euclidean distance to the start q
+    se3_precision: float = 1e-3        # rule 2: start/goal objects vs the task's placements
+    grasp_tolerance: float = 1e-3      # rule 5: |log6| of gripper vs handle
+    motion_tolerance: float = 1e-3     # rule 6: |log6| of a placed object between two samples
+
+    def __post_init__(self) -> None:
+        for name in ("resolution", "max_waypoint_step", "q_tolerance", "se3_precision", "grasp_tolerance",
+                     "motion_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"validation parameter {name} must be a positive finite number, got {value!r}")
+
+
+DEFAULT_PARAMS = ValidationParams()
 
 
 @dataclass
@@ -49,108 +82,210 @@ def _state_parts(label: str, held: str | None) -> tuple[str | None, str | None]:
     return object_id, handle
 
 
-def validate_path(path: ManipulationPath, params: ValidationParams | None = None,
-                  task_path: str | None = None, max_problems: int = 50) -> ValidationReport:
-    p = params or ValidationParams()
+def _log6_norm(a: pin.SE3, b: pin.SE3) -> float:
+    return float(np.linalg.norm(pin.log6(a.inverse() * b).vector))
+
+
+def se3_identity_error(expected: pin.SE3, actual: pin.SE3) -> float:
+    """The benchmark's SE3 `isIdentity` test as a number: the largest |entry| of the relative
+    translation and of (relative rotation - I); identity within precision p iff <= p."""
+    relative = expected.inverse() * actual
+    return float(max(np.max(np.abs(relative.translation)), np.max(np.abs(relative.rotation - np.eye(3)))))
+
+
+def _well_formed(path: ManipulationPath, nq: int, n_objects: int) -> str | None:
+    """Why the waypoints cannot be read (wrong sizes, NaN, non-unit quaternions), or None."""
+    for k, w in enumerate(path.waypoints):
+        if not isinstance(w, dict) or not {"q", "objects", "state", "held"} <= set(w):
+            return f"waypoint {k}: needs the keys q, objects, state, held"
+        try:
+            q = np.asarray(w["q"], dtype=float)
+            objects = np.asarray(w["objects"], dtype=float)
+        except (TypeError, ValueError):
+            return f"waypoint {k}: q and objects must be numbers"
+        if q.shape != (nq,):
+            return f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
+        if not np.all(np.isfinite(q)):
+            return f"waypoint {k}: q has non-finite values (NaN or infinity)"
+        if objects.shape != (n_objects, 7):
+            return f"waypoint {k}: objects must be {n_objects} poses x y z qx qy qz qw"
+        for i in range(n_objects):
+            try:
+                se3_from_xyzquat(objects[i], f"waypoint {k}: object {path.object_ids[i]}")
+            except PoseError as exc:
+                return str(exc)
+    return None
+
+
+def validate_path(path: ManipulationPath | str | Path, params: ValidationParams | None = None,
+                  task: Task | str | Path | None = None, max_problems: int = 50) -> ValidationReport:
+    """Check a path (in memory, or a path JSON file) against a task (a Task, a task name or YAML
+    file; default: the task the path names)."""
+    p = params or DEFAULT_PARAMS
+    if not isinstance(path, ManipulationPath):
+        path = ManipulationPath.load(path)
     report = ValidationReport()
     problems = report.problems
-    task = load_task(task_path or path.task)
-    scene = Scene(task, path.robot, path.robot_pose_id)
+    task_obj = task if isinstance(task, Task) else load_task(task or path.task)
+    scene = Scene(task_obj, path.robot, path.robot_pose_id)
     model = scene.robot.model
     names = [model.names[j] for j in range(1, model.njoints)]
     if names != list(path.joint_names):
         problems.append(f"joint names {path.joint_names} differ from robot {path.robot}'s {names}")
         return report
     if list(path.object_ids) != scene.object_ids:
-        problems.append(f"objects {path.object_ids} differ from task {task.name}'s {scene.object_ids}")
+        problems.append(f"objects {path.object_ids} differ from task {task_obj.name}'s {scene.object_ids}")
         return report
-    base = se3_from_xyzquat(list(path.robot_base_pose["xyz"]) + list(path.robot_base_pose["quat_xyzw"]))
-    if sum(pose_distance(base, scene.robot.base_pose)) > 1e-6:
-        problems.append(f"robot base pose differs from pose {path.robot_pose_id} of task {task.name}")
+    try:
+        base = se3_from_xyzquat(list(path.robot_base_pose["xyz"]) + list(path.robot_base_pose["quat_xyzw"]),
+                                "robot base pose")
+    except (KeyError, TypeError, PoseError) as exc:
+        problems.append(f"robot base pose {pose_to_dict(scene.robot.base_pose)} expected: {exc}")
+        return report
+    if _log6_norm(base, scene.robot.base_pose) > 1e-6:
+        problems.append(f"robot base pose differs from pose {path.robot_pose_id} of task {task_obj.name}")
     if len(path.waypoints) < 2:
         problems.append("path has fewer than 2 waypoints")
         return report
+    malformed = _well_formed(path, model.nq, len(scene.object_ids))
+    if malformed is not None:
+        problems.append(malformed)
+        return report
 
     q = path.configurations()
-    objects = [np.asarray(w["objects"], dtype=float) for w in path.waypoints]
+    poses = [[se3_from_xyzquat(v) for v in w["objects"]] for w in path.waypoints]
+    last = len(q) - 1
     q_start = scene.start_configuration()
-    for where, k in (("start", 0), ("end", len(q) - 1)):
-        if np.linalg.norm(q[k] - q_start) > p.q_tolerance:
-            problems.append(f"robot {where} configuration is not the start configuration "
-                            f"(distance {np.linalg.norm(q[k] - q_start):.2e})")
-    first, last = task.stages()[0], task.stages()[-1]
-    for where, k, stage in (("start", 0, first), ("goal", len(q) - 1, last)):
+    for where, k in (("start", 0), ("end", last)):
+        distance = float(np.linalg.norm(q[k] - q_start))
+        if distance > p.q_tolerance:
+            problems.append(f"start/goal configuration: waypoint {k}: robot {where} configuration is not the "
+                            f"start configuration (distance {distance:.2e} > {p.q_tolerance:g})")
+    stages = task_obj.stages()
+    for where, k, stage in (("start", 0, stages[0]), ("goal", last, stages[-1])):
         for i, oid in enumerate(scene.object_ids):
-            dt, dr = pose_distance(se3_from_xyzquat(objects[k][i]), scene.object_pose(stage[oid], q[k]))
-            if dt > p.placement_translation_tolerance or dr > p.placement_rotation_tolerance:
-                problems.append(f"object {oid} at the {where} is {dt * 100:.1f} cm / {np.rad2deg(dr):.1f} deg "
-                                f"from the task's {where} placement")
-    if np.any(q < scene.robot.lower - 1e-9) or np.any(q > scene.robot.upper + 1e-9):
-        bad = int(np.flatnonzero(np.any((q < scene.robot.lower - 1e-9) | (q > scene.robot.upper + 1e-9), axis=1))[0])
-        problems.append(f"waypoint {bad}: joint limits exceeded")
+            expected = scene.object_pose(stage[oid], q[k])
+            error = se3_identity_error(expected, poses[k][i])
+            if error > p.se3_precision:
+                dt = float(np.linalg.norm(expected.translation - poses[k][i].translation))
+                problems.append(f"start/goal placement: waypoint {k}: object {oid} is {dt * 1000:.1f} mm from "
+                                f"the task's {where} placement (SE3 error {error:.2e} > {p.se3_precision:g})")
+    outside = np.any((q < scene.robot.lower - 1e-9) | (q > scene.robot.upper + 1e-9), axis=1)
+    if np.any(outside):
+        problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
+    placed = _placed_flags(scene, path, q, poses, p, problems)
     checkers: dict[tuple, object] = {}
-    for k in range(len(q) - 1):
+    for k in range(last):
         if len(problems) >= max_problems:
             problems.append("... (more problems not listed)")
             break
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
-        held0, handle0 = _state_parts(w0["state"], w0["held"])
-        held1, handle1 = _state_parts(w1["state"], w1["held"])
+        held0, _ = _state_parts(w0["state"], w0["held"])
+        held1, _ = _state_parts(w1["state"], w1["held"])
+        _check_placed_motion(scene, poses, q, placed, k, {held0, held1}, p, problems)
         if w0["state"] != w1["state"]:
             if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
-                problems.append(f"waypoints {k}-{k + 1}: the robot moves during a grasp/release")
+                problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
             continue
         step = float(np.max(np.abs(q[k + 1] - q[k])))
         if step > p.max_waypoint_step + 1e-9:
-            problems.append(f"waypoints {k}-{k + 1}: joints move {step:.3f} rad (> {p.max_waypoint_step})")
-        # Held object rigid on its handle; resting objects unmoved.
-        grasp = None
-        if held0 is not None:
-            try:
-                handle = scene.object_types[held0].handle(handle0)
-            except KeyError as exc:
-                problems.append(f"waypoint {k}: {exc.args[0]}")
-                continue
-            grasp = Grasp(held0, handle)
-            for kk in (k, k + 1):
-                i = scene.object_ids.index(held0)
-                expected = scene.held_object_pose(q[kk], handle)
-                error = pin.log6(expected.inverse() * se3_from_xyzquat(objects[kk][i])).vector
-                if np.linalg.norm(error) > p.rigid_tolerance:
-                    problems.append(f"waypoint {kk}: held object {held0} is not rigidly on handle {handle0} "
-                                    f"(error {np.linalg.norm(error):.2e})")
-        for i, oid in enumerate(scene.object_ids):
-            if oid == held0:
-                continue
-            a, b = se3_from_xyzquat(objects[k][i]), se3_from_xyzquat(objects[k + 1][i])
-            if np.linalg.norm(pin.log6(a.inverse() * b).vector) > p.rigid_tolerance and not _on_platform(
-                    scene, a, b, q[k], q[k + 1], p.rigid_tolerance):
-                problems.append(f"waypoints {k}-{k + 1}: resting object {oid} moves")
-        placements = {}
-        for i, oid in enumerate(scene.object_ids):
-            a, b = se3_from_xyzquat(objects[k][i]), se3_from_xyzquat(objects[k + 1][i])
-            if oid != held0 and scene.robot.spec.platform_link is not None and _on_platform(
-                    scene, a, b, q[k], q[k + 1], p.rigid_tolerance) and not np.allclose(a.homogeneous, b.homogeneous):
-                # Rides on the moving platform through this segment.
-                placements[oid] = Placement(ROBOT_PLATFORM, scene.platform_pose(q[k]).inverse() * a)
-            else:
-                placements[oid] = Placement("", a)
-        # Same state and poses, but objects riding on a moving base need another model than parked ones.
-        key = (w0["state"], tuple(np.round(np.concatenate(objects[k]), 6)),
+            problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
+                            f"(> {p.max_waypoint_step})")
+        grasp = _grasp_of(scene, w0)
+        placements = _segment_placements(scene, poses, q, k, held0, p.motion_tolerance)
+        # One model per state and resting poses (the held object's moves with the gripper); objects
+        # riding on a moving base need another model than parked ones.
+        key = (w0["state"], tuple(tuple(np.round(pin.SE3ToXYZQUAT(x), 6)) for oid, x in
+                                  zip(scene.object_ids, poses[k]) if oid != held0),
                tuple(pl.support for pl in placements.values()))
         checker = checkers.get(key)
         if checker is None:
-            checker = scene.checker_for(placements, grasp, exempt_supports=False)
+            checker = scene.checker_for(placements, grasp)
             checkers[key] = checker
         samples = interpolate(q[k], q[k + 1], p.resolution)
         report.checked_configurations += len(samples)
         bad = checker.first_invalid_index(samples)
         if bad is not None:
             pairs = checker.collisions(samples[bad])
-            problems.append(f"waypoints {k}-{k + 1}: collision " +
+            problems.append(f"collision: waypoints {k}-{k + 1} (sample {bad} of {len(samples)}): " +
                             ", ".join(f"{x} - {y}" for x, y in pairs[:3]))
     return report
+
+
+def _grasp_of(scene: Scene, waypoint: dict) -> Grasp | None:
+    held, handle = _state_parts(waypoint["state"], waypoint["held"])
+    if held is None or held not in scene.object_types:
+        return None
+    usable = {h.name: h for h in scene.handles(held)}
+    return Grasp(held, usable[handle]) if handle in usable else None
+
+
+def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: list[list[pin.SE3]],
+                  p: ValidationParams, problems: list[str]) -> np.ndarray:
+    """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
+    every object grasped or placed."""
+    fixed_supports = support_set({k: v for k, v in scene.support_surfaces().items() if k != ROBOT_PLATFORM})
+    mobile = scene.robot.spec.platform_surface is not None
+    placed = np.zeros((len(q), len(scene.object_ids)), dtype=bool)
+    known: dict[tuple, object] = {}  # resting objects keep their pose over many waypoints
+    for k, w in enumerate(path.waypoints):
+        supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
+        held, handle_name = _state_parts(w["state"], w["held"])
+        for i, oid in enumerate(scene.object_ids):
+            key = (oid, tuple(pin.SE3ToXYZQUAT(poses[k][i])), tuple(q[k][scene.base_q_indices]))
+            if key not in known:
+                known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
+            match = known[key]
+            placed[k, i] = match is not None and match.placed
+            if oid == held:
+                usable = {h.name: h for h in scene.handles(oid)}
+                if handle_name not in usable:
+                    problems.append(f"grasped or placed: waypoint {k}: object {oid} is held through "
+                                    f"{handle_name!r}, not a usable handle (usable: {', '.join(usable)})")
+                    continue
+                error = _log6_norm(scene.gripper_pose(q[k]), poses[k][i] * usable[handle_name].placement)
+                if error >= p.grasp_tolerance:
+                    problems.append(f"grasped or placed: waypoint {k}: held object {oid} is not grasped: "
+                                    f"the gripper is {error:.2e} (|log6|) from handle {handle_name}")
+                continue
+            if not placed[k, i]:
+                where = ("no face over any support" if match is None else
+                         f"nearest: face {match.face_index} on {match.support} at "
+                         f"{match.min_height * 1000:.2f}..{match.max_height * 1000:.2f} mm")
+                problems.append(f"grasped or placed: waypoint {k}: object {oid} is neither grasped nor placed "
+                                f"({where}; placed means -0.1 < d < 2 mm)")
+    return placed
+
+
+def _check_placed_motion(scene: Scene, poses: list[list[pin.SE3]], q: np.ndarray, placed: np.ndarray, k: int,
+                         held: set, p: ValidationParams, problems: list[str]) -> None:
+    """Rule 6: an object placed at waypoints k and k+1, not held in either, does not move (objects on
+    the mobile robot's platform: relative to the platform)."""
+    for i, oid in enumerate(scene.object_ids):
+        if oid in held or not (placed[k, i] and placed[k + 1, i]):
+            continue
+        motion = _log6_norm(poses[k][i], poses[k + 1][i])
+        if motion > p.motion_tolerance and not _on_platform(scene, poses[k][i], poses[k + 1][i], q[k], q[k + 1],
+                                                             p.motion_tolerance):
+            problems.append(f"placed objects do not move: waypoints {k}-{k + 1}: placed object {oid} moves "
+                            f"(|log6| {motion:.2e} > {p.motion_tolerance:g})")
+
+
+def _segment_placements(scene: Scene, poses: list[list[pin.SE3]], q: np.ndarray, k: int,
+                        held: str | None, tol: float) -> dict[str, Placement]:
+    """Where each object is attached through the segment k -> k+1 (world, or the moving platform)."""
+    placements = {}
+    for i, oid in enumerate(scene.object_ids):
+        a, b = poses[k][i], poses[k + 1][i]
+        if oid != held and scene.robot.spec.platform_link is not None and _on_platform(
+                scene, a, b, q[k], q[k + 1], tol) and \
+                not np.allclose(a.homogeneous, b.homogeneous):
+            # Rides on the moving platform through this segment.
+            placements[oid] = Placement(ROBOT_PLATFORM, scene.platform_pose(q[k]).inverse() * a)
+        else:
+            placements[oid] = Placement("", a)
+    return placements
 
 
 def _on_platform(scene: Scene, a: pin.SE3, b: pin.SE3, q0: np.ndarray, q1: np.ndarray, tol: float) -> bool:
@@ -159,4 +294,4 @@ def _on_platform(scene: Scene, a: pin.SE3, b: pin.SE3, q0: np.ndarray, q1: np.nd
         return False
     ra = scene.platform_pose(q0).inverse() * a
     rb = scene.platform_pose(q1).inverse() * b
-    return float(np.linalg.norm(pin.log6(ra.inverse() * rb).vector)) <= tol
+    return _log6_norm(ra, rb) <= tol
