@@ -21,6 +21,7 @@ from demo_planner_ros.planning.problem import DemonstrationProblem, build_proble
 from demo_planner_ros.planning.rrt import MultiTreeRRT, RrtParams, SearchProgress
 from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
 from demo_planner_ros.planning.termination import CancelToken, Termination
+from demo_planner_ros.planning.validation import DEFAULT_PARAMS as VALIDATION, validate_path
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
 from demo_planner_ros.planning.transitions import TransitionParams, TransitionSampler
 from demo_planner_ros.scene.ik import InverseKinematics
@@ -44,9 +45,8 @@ class PlannerParams:
     eta_sample_tree: float = 0.1             # 0.1 beat 0.2 and 0.35 on shelf_2/3 (demo_guided, panda)
     extend_step: float = 0.6
     resolution: float = 0.01                  # rad per joint, planning collision checks
-    validation_resolution: float = 0.005      # rad per joint, final check of the returned path
+    # The fine check of the returned path and its waypoint spacing are validation.DEFAULT_PARAMS.
     shortcut_attempts: int = 150
-    waypoint_step: float = 0.05               # rad per joint between saved waypoints
     reachability_attempts: int = 25           # samples per handle and pick end before a handle is given up
     sample_period: float = 0.05               # s between trajectory points
     hpp_variant: str = "hpp"                  # HPP baseline: "hpp" or "hpp_shortcut" (random shortcut)
@@ -207,7 +207,7 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
         outcome.message = infeasible
     else:
         def fine_valid(q0: np.ndarray, q1: np.ndarray, state: int) -> bool:
-            samples = validated_samples(q0, q1, p.waypoint_step, p.validation_resolution)
+            samples = validated_samples(q0, q1, VALIDATION.max_waypoint_step, VALIDATION.resolution)
             return graph.checker(graph.states[state]).first_invalid_index(samples) is None
 
         iterations = 0
@@ -227,15 +227,31 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
         outcome.iterations = iterations
         outcome.num_trees = result.num_trees
     outcome.planning_time = termination.elapsed()
+    validation_s = 0.0
     if result is not None and result.solved:
         _finish(outcome, graph, result.waypoints, rng, p, fine_valid)
+        started = termination.elapsed()
+        _require_valid(outcome, scene)
+        validation_s = termination.elapsed() - started
     outcome.planning_time = termination.elapsed()
     collision_s = sum(c.seconds for c in scene.state_checkers())
     outcome.profile = {"collision_s": collision_s, "ik_s": ik.stats.seconds,
-                       "other_s": max(0.0, outcome.planning_time - collision_s - ik.stats.seconds),
+                       "other_s": max(0.0, outcome.planning_time - collision_s - ik.stats.seconds - validation_s),
                        "ik_calls": float(ik.stats.calls), "transition_samples": float(transitions.attempts),
-                       "transition_successes": float(transitions.successes)}
+                       "transition_successes": float(transitions.successes), "validation_s": validation_s}
     return outcome
+
+
+def _require_valid(outcome: PlanOutcome, scene: Scene) -> None:
+    """Solved means the path passed `validate` (the same check, the same parameters, against the
+    task itself, not the demonstration's placements): otherwise the outcome is a failure naming
+    what the check refused, with no trajectory (the refused path stays, for `--save-path`)."""
+    report = validate_path(outcome.path, VALIDATION, task=scene.task)
+    if report.valid:
+        return
+    outcome.success = False
+    outcome.message = "the path failed validation: " + "; ".join(report.problems[:10])
+    outcome.trajectory, outcome.steps = None, []
 
 
 def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints, rng: np.random.Generator,
@@ -243,7 +259,7 @@ def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints, rng: np.ran
     outcome.path_length_before_shortcut = path_length([w[0] for w in waypoints])
     short = shortcut(waypoints, graph, rng, p.shortcut_attempts, fine_valid)
     outcome.path_length = path_length([w[0] for w in short])
-    dense = densify(short, p.waypoint_step)
+    dense = densify(short, VALIDATION.max_waypoint_step)
     steps = manipulation_steps(dense, graph)
     outcome.path = ManipulationPath.build(graph, dense, steps)
     outcome.steps = outcome.path.steps
