@@ -11,9 +11,17 @@ import numpy as np
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import Segmentation, SegmentationParams, segment
+from demo_planner_ros.geometry import pose_distance
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, TaskError
 from demo_planner_ros.scene.types import ContactSurface
+
+
+# How far (m, rad) a demonstration's segmented start or goal placement may lie from the task's.
+# The bundled synthetic bags (estimator noise, then snapped) disagree by at most 1.8 mm and 0.6 deg
+# (20 start/goal placements of the five tasks); 1 cm / 3 deg leaves five times that, and still refuses
+# a bag of another scene or a task whose object starts inside the table (15.8 cm, issue 12).
+END_PLACEMENT_TOLERANCE = (0.01, float(np.deg2rad(3.0)))
 
 
 @dataclass
@@ -86,8 +94,8 @@ def build_problem(scene: Scene, demonstration: Demonstration | None,
                                     list(segmentation.warnings))
     segmentation = segment(demonstration, scene.object_types, supports, params or SegmentationParams(),
                            moving_supports=moving)
-    stages = []
-    for k, stage in enumerate(segmentation.placements):
+    demonstrated = []
+    for stage in segmentation.placements:
         placements = {}
         for oid, pose in stage.poses.items():
             support = stage.supports[oid].split("/", 1)[0]
@@ -96,8 +104,35 @@ def build_problem(scene: Scene, demonstration: Demonstration | None,
                 # surface was snapped onto. (With the row the pose is in the platform frame already.)
                 pose = scene.platform_pose(scene.start_configuration()).inverse() * pose
             placements[oid] = Placement(support, pose)
-        stages.append(placements)
-    scene.set_stages(stages)
+        demonstrated.append(placements)
     picks = [g.object_id for g in segmentation.grasps]
+    scene.set_stages(task_ends_stages(scene, demonstrated, picks))
     return DemonstrationProblem(scene, segmentation, [g.in_hand_poses for g in segmentation.grasps], picks,
                                 list(segmentation.warnings))
+
+
+def task_ends_stages(scene: Scene, demonstrated: list[dict[str, Placement]], picks: list[str]
+                     ) -> list[dict[str, Placement]]:
+    """The planner's placement stages: each object at the task's first placement until its first
+    pick and at the task's last one after its last pick (the truth the benchmark compares a path
+    with); the demonstration gives the placements in between. A demonstrated start or goal
+    placement farther than END_PLACEMENT_TOLERANCE from the task's raises TaskError."""
+    task = scene.task
+    last = len(demonstrated) - 1
+    q = scene.start_configuration()
+    ends = {oid: (task.object(oid).placements[0], task.object(oid).placements[-1]) for oid in scene.object_ids}
+    for where, k, end in (("start", 0, 0), ("goal", last, 1)):
+        for oid in scene.object_ids:
+            dt, dr = pose_distance(scene.object_pose(demonstrated[k][oid], q), scene.object_pose(ends[oid][end], q))
+            if dt > END_PLACEMENT_TOLERANCE[0] or dr > END_PLACEMENT_TOLERANCE[1]:
+                raise TaskError(
+                    f"the demonstration and task {task.name} disagree on the {where} placement of object {oid} "
+                    f"(stage {k}): {dt * 1000:.1f} mm / {np.rad2deg(dr):.2f} deg apart (tolerance "
+                    f"{END_PLACEMENT_TOLERANCE[0] * 1000:.0f} mm / {np.rad2deg(END_PLACEMENT_TOLERANCE[1]):.0f} deg)")
+    total = {oid: picks.count(oid) for oid in scene.object_ids}
+    stages = []
+    for k, stage in enumerate(demonstrated):
+        before = {oid: picks[:k].count(oid) for oid in scene.object_ids}
+        stages.append({oid: ends[oid][0] if before[oid] == 0 else ends[oid][1] if before[oid] == total[oid]
+                       else stage[oid] for oid in scene.object_ids})
+    return stages
