@@ -44,8 +44,9 @@ from demo_planner_ros.planning.path import ManipulationPath, Step, path_length
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
+from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.scene import Grasp
-from demo_planner_ros.planning.validation import ValidationParams, validate_path
+from demo_planner_ros.planning.validation import DEFAULT_PARAMS as VALIDATION, validate_path
 
 VARIANTS = ("hpp", "hpp_shortcut")
 KILL_MARGIN = 1.0          # s after the time limit before the worker is killed
@@ -195,7 +196,51 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
                 action, oid, hname = "transit", "", ""
             emit(action, oid, hname, max(start, 0), end)
     out.steps = steps
+    _start_and_end_at_task_start(scene, out)
     return out, grasps
+
+
+def _start_and_end_at_task_start(scene, path: ManipulationPath) -> None:
+    """HPP keeps the fingers locked open over its whole graph, but the task starts (and ends) at its
+    start q, where the benchmark's recordings have the fingers closed: add the finger motion from
+    that q to HPP's first one and back from HPP's last one, as transit steps. Only finger joints are
+    moved; any other difference is left for validation to report. The added segments are checked
+    by `validate_path` like the rest."""
+    q_start = scene.start_configuration()
+    fingers = np.zeros(len(q_start), dtype=bool)
+    fingers[list(scene.robot.finger_q_indices)] = True
+
+    def finger_motion_only(q: np.ndarray) -> bool:
+        return (np.max(np.abs(q - q_start)) > 0.0 and
+                np.max(np.abs((q - q_start)[~fingers]), initial=0.0) <= EVENT_TOLERANCE)
+
+    if not path.waypoints:
+        return
+    first_q = np.array(path.waypoints[0]["q"])
+    if finger_motion_only(first_q):
+        # q_start .. HPP's first q, at most the validation's waypoint step apart (one step for 0.04 m).
+        added = [dict(path.waypoints[0], q=[float(v) for v in q]) for q in
+                 interpolate(q_start, first_q, VALIDATION.max_waypoint_step)[:-1]]
+        path.waypoints[:0] = added
+        for st in path.steps:
+            st["first_point"] += len(added)
+            st["last_point"] += len(added)
+        if path.steps and path.steps[0]["action"] == "transit":
+            path.steps[0]["first_point"] = 0
+        else:
+            path.steps.insert(0, {"action": "transit", "object_id": "", "handle": "", "first_point": 0,
+                                  "last_point": len(added)})
+    last_q = np.array(path.waypoints[-1]["q"])
+    if finger_motion_only(last_q):
+        begin = len(path.waypoints) - 1
+        path.waypoints += [dict(path.waypoints[-1], q=[float(v) for v in q]) for q in
+                           interpolate(last_q, q_start, VALIDATION.max_waypoint_step, include_start=False)]
+        end = len(path.waypoints) - 1
+        if path.steps and path.steps[-1]["action"] == "transit":
+            path.steps[-1]["last_point"] = end
+        else:
+            path.steps.append({"action": "transit", "object_id": "", "handle": "", "first_point": begin,
+                               "last_point": end})
 
 
 def _keep_indices(q: np.ndarray, fixed: set[int], tolerance: float = 1e-7) -> list[int]:
@@ -260,7 +305,7 @@ def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termina
                   keep_files: str | Path | None = None) -> "PlanOutcome":  # noqa: F821
     """Solve the task's start -> goal with HPP in a subprocess; never raises for planning failures.
 
-    `p` (PlannerParams) gives the validation resolution; `variant` ("hpp" or "hpp_shortcut")
+    `p` (PlannerParams) gives the variant and the trajectory's sample period; `variant` ("hpp" or "hpp_shortcut")
     overrides `settings.variant`; `keep_files` copies the exported scene and HPP's output there."""
     from demo_planner_ros.planning.planner import PlanOutcome
 
@@ -334,10 +379,7 @@ def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termina
         validate_start = time.perf_counter()
         data = np.load(out_dir / "path.npz")
         path, grasps = to_manipulation_path(problem, result, data["q"], data["segment"])
-        source = problem.scene.task.source
-        report = validate_path(path, ValidationParams(resolution=p.validation_resolution),
-                               task_path=str(source) if source is not None else None,
-                               max_problems=MAX_PROBLEMS)
+        report = validate_path(path, VALIDATION, task=problem.scene.task, max_problems=MAX_PROBLEMS)
         outcome.profile["validate_s"] = time.perf_counter() - validate_start
         outcome.path_length = path_length(path.configurations())
         outcome.path_length_before_shortcut = outcome.path_length

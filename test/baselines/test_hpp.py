@@ -131,7 +131,7 @@ def test_solves_tiny_task_and_passes_validation(tiny_task):
     assert outcome.iterations > 0 and outcome.num_grasps >= 1 and outcome.path_length > 0
     path = outcome.path
     # Our own validator, independently of the adapter's check, from the saved JSON form.
-    report = validate_path(ManipulationPath(**path.to_json()), task_path=str(tiny_task))
+    report = validate_path(ManipulationPath(**path.to_json()), task=str(tiny_task))
     assert report.valid, report.problems[:3]
     q = path.configurations()
     assert np.max(np.abs(np.diff(q, axis=0))) <= 0.05 + 1e-9
@@ -158,6 +158,30 @@ def test_solves_tiny_task_and_passes_validation(tiny_task):
     assert short.success, short.message
     assert short.planner == "hpp" and "[hpp_shortcut;" in short.message
     assert short.path_length <= outcome.path_length + 1e-9
+
+
+def test_path_starts_and_ends_at_the_task_start_q_with_closed_fingers(tmp_path):
+    # The benchmark's recordings start with the fingers closed (0); HPP keeps them open. The path
+    # must still start and end at the task's start q, finger joints included, and pass validate.
+    closed = [0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4, 0.0, 0.0]
+    task = tmp_path / "hpp_tiny_closed.yaml"
+    task.write_text(TINY_TASK.replace("name: hpp_tiny", "name: hpp_tiny_closed").replace(
+        "  panda:\n", f"  panda:\n    start_q: {closed}\n"))
+    problem = _problem(task)
+    assert np.array_equal(problem.scene.start_configuration(), closed)
+    outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerParams())
+    assert outcome.success, outcome.message
+    q = outcome.path.configurations()
+    fingers = list(problem.scene.robot.finger_q_indices)
+    assert np.array_equal(q[0], closed) and np.array_equal(q[-1], closed)
+    assert np.allclose(q[1:-1][:, fingers].max(axis=0), 0.04)      # open while it works
+    # The added finger motions are transit steps at both ends; the steps still cover the path.
+    steps = outcome.path.steps
+    assert steps[0]["action"] == "transit" and steps[0]["first_point"] == 0
+    assert steps[-1]["action"] == "transit" and steps[-1]["last_point"] == len(q) - 1
+    assert all(a["last_point"] == b["first_point"] for a, b in zip(steps, steps[1:]))
+    assert validate_path(ManipulationPath(**outcome.path.to_json()), task=load_task(task)).valid
+    assert outcome.trajectory is not None and outcome.trajectory.duration > 0
 
 
 def test_time_limit_is_honoured():
