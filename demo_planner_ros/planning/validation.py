@@ -176,6 +176,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
 
     placed = _placed_flags(scene, path, q, poses, p, problems)
     checkers: dict[tuple, object] = {}
+    static_reported: set[int] = set()
     for k in range(last):
         if len(problems) >= max_problems:
             problems.append("... (more problems not listed)")
@@ -205,6 +206,13 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             checkers[key] = checker
         samples = interpolate(q[k], q[k + 1], p.resolution)
         report.checked_configurations += len(samples)
+        if checker.static_collisions:
+            # Resting bodies that collide whatever the robot does: once per state and poses.
+            if id(checker) not in static_reported:
+                static_reported.add(id(checker))
+                problems.append(f"collision: waypoints {k}-{k + 1} (and on while these objects rest so): " +
+                                ", ".join(f"{x} - {y}" for x, y in checker.static_collisions[:3]))
+            continue
         bad = checker.first_invalid_index(samples)
         if bad is not None:
             pairs = checker.collisions(samples[bad])
@@ -224,11 +232,12 @@ def _grasp_of(scene: Scene, waypoint: dict) -> Grasp | None:
 def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: list[list[pin.SE3]],
                   p: ValidationParams, problems: list[str]) -> np.ndarray:
     """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
-    every object grasped or placed."""
+    every object grasped or placed (one problem per object and run of consecutive waypoints)."""
     fixed_supports = support_set({k: v for k, v in scene.support_surfaces().items() if k != ROBOT_PLATFORM})
     mobile = scene.robot.spec.platform_surface is not None
     placed = np.zeros((len(q), len(scene.object_ids)), dtype=bool)
     known: dict[tuple, object] = {}  # resting objects keep their pose over many waypoints
+    failing: dict[str, list[tuple[int, str]]] = {}
     for k, w in enumerate(path.waypoints):
         supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
         held, handle_name = _state_parts(w["state"], w["held"])
@@ -241,20 +250,29 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
             if oid == held:
                 usable = {h.name: h for h in scene.handles(oid)}
                 if handle_name not in usable:
-                    problems.append(f"grasped or placed: waypoint {k}: object {oid} is held through "
-                                    f"{handle_name!r}, not a usable handle (usable: {', '.join(usable)})")
+                    failing.setdefault(oid, []).append((k, f"object {oid} is held through {handle_name!r}, not a "
+                                                           f"usable handle (usable: {', '.join(usable)})"))
                     continue
                 error = _log6_norm(scene.gripper_pose(q[k]), poses[k][i] * usable[handle_name].placement)
                 if error >= p.grasp_tolerance:
-                    problems.append(f"grasped or placed: waypoint {k}: held object {oid} is not grasped: "
-                                    f"the gripper is {error:.2e} (|log6|) from handle {handle_name}")
+                    failing.setdefault(oid, []).append((k, f"held object {oid} is not grasped: the gripper is "
+                                                           f"{error:.2e} (|log6|) from handle {handle_name}"))
                 continue
             if not placed[k, i]:
                 where = ("no face over any support" if match is None else
                          f"nearest: face {match.face_index} on {match.support} at "
                          f"{match.min_height * 1000:.2f}..{match.max_height * 1000:.2f} mm")
-                problems.append(f"grasped or placed: waypoint {k}: object {oid} is neither grasped nor placed "
-                                f"({where}; placed means -0.1 < d < 2 mm)")
+                failing.setdefault(oid, []).append((k, f"object {oid} is neither grasped nor placed ({where}; "
+                                                       f"placed means -0.1 < d < 2 mm)"))
+    for oid, found in failing.items():
+        first = 0
+        for n in range(1, len(found) + 1):
+            if n == len(found) or found[n][0] != found[n - 1][0] + 1:
+                k0, text = found[first]
+                k1 = found[n - 1][0]
+                through = f" (and every waypoint through {k1})" if k1 > k0 else ""
+                problems.append(f"grasped or placed: waypoint {k0}{through}: {text}")
+                first = n
     return placed
 
 
