@@ -93,28 +93,30 @@ def se3_identity_error(expected: pin.SE3, actual: pin.SE3) -> float:
     return float(max(np.max(np.abs(relative.translation)), np.max(np.abs(relative.rotation - np.eye(3)))))
 
 
-def _well_formed(path: ManipulationPath, nq: int, n_objects: int) -> str | None:
-    """Why the waypoints cannot be read (wrong sizes, NaN, non-unit quaternions), or None."""
+def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[list[list[pin.SE3]] | None, str | None]:
+    """(object poses per waypoint, None), or (None, why the waypoints cannot be read: wrong sizes,
+    NaN, non-unit quaternions)."""
+    poses = []
     for k, w in enumerate(path.waypoints):
         if not isinstance(w, dict) or not {"q", "objects", "state", "held"} <= set(w):
-            return f"waypoint {k}: needs the keys q, objects, state, held"
+            return None, f"waypoint {k}: needs the keys q, objects, state, held"
         try:
             q = np.asarray(w["q"], dtype=float)
             objects = np.asarray(w["objects"], dtype=float)
         except (TypeError, ValueError):
-            return f"waypoint {k}: q and objects must be numbers"
+            return None, f"waypoint {k}: q and objects must be numbers"
         if q.shape != (nq,):
-            return f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
+            return None, f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
         if not np.all(np.isfinite(q)):
-            return f"waypoint {k}: q has non-finite values (NaN or infinity)"
+            return None, f"waypoint {k}: q has non-finite values (NaN or infinity)"
         if objects.shape != (n_objects, 7):
-            return f"waypoint {k}: objects must be {n_objects} poses x y z qx qy qz qw"
-        for i in range(n_objects):
-            try:
-                se3_from_xyzquat(objects[i], f"waypoint {k}: object {path.object_ids[i]}")
-            except PoseError as exc:
-                return str(exc)
-    return None
+            return None, f"waypoint {k}: objects must be {n_objects} poses x y z qx qy qz qw"
+        try:
+            poses.append([se3_from_xyzquat(objects[i], f"waypoint {k}: object {path.object_ids[i]}")
+                          for i in range(n_objects)])
+        except PoseError as exc:
+            return None, str(exc)
+    return poses, None
 
 
 def validate_path(path: ManipulationPath | str | Path, params: ValidationParams | None = None,
@@ -147,13 +149,12 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     if len(path.waypoints) < 2:
         problems.append("path has fewer than 2 waypoints")
         return report
-    malformed = _well_formed(path, model.nq, len(scene.object_ids))
+    poses, malformed = _read_waypoints(path, model.nq, len(scene.object_ids))
     if malformed is not None:
         problems.append(malformed)
         return report
 
     q = path.configurations()
-    poses = [[se3_from_xyzquat(v) for v in w["objects"]] for w in path.waypoints]
     last = len(q) - 1
     q_start = scene.start_configuration()
     for where, k in (("start", 0), ("end", last)):
@@ -174,6 +175,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     if np.any(outside):
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
+    object_ids = list(path.object_ids)   # == scene.object_ids, which builds a new list per call
     placed = _placed_flags(scene, path, q, poses, p, problems)
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
@@ -184,7 +186,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
         held0, _ = _state_parts(w0["state"], w0["held"])
         held1, _ = _state_parts(w1["state"], w1["held"])
-        _check_placed_motion(scene, poses, q, placed, k, {held0, held1}, p, problems)
+        _check_placed_motion(scene, object_ids, poses, q, placed, k, {held0, held1}, p, problems)
         if w0["state"] != w1["state"]:
             if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
@@ -194,11 +196,11 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
                             f"(> {p.max_waypoint_step})")
         grasp = _grasp_of(scene, w0)
-        placements = _segment_placements(scene, poses, q, k, held0, p.motion_tolerance)
+        placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
         # One model per state and resting poses (the held object's moves with the gripper); objects
         # riding on a moving base need another model than parked ones.
         key = (w0["state"], tuple(tuple(np.round(pin.SE3ToXYZQUAT(x), 6)) for oid, x in
-                                  zip(scene.object_ids, poses[k]) if oid != held0),
+                                  zip(object_ids, poses[k]) if oid != held0),
                tuple(pl.support for pl in placements.values()))
         checker = checkers.get(key)
         if checker is None:
@@ -238,16 +240,12 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
     placed = np.zeros((len(q), len(scene.object_ids)), dtype=bool)
     known: dict[tuple, object] = {}  # resting objects keep their pose over many waypoints
     failing: dict[str, list[tuple[int, str]]] = {}
+    object_ids = list(path.object_ids)
     for k, w in enumerate(path.waypoints):
         supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
         held, handle_name = _state_parts(w["state"], w["held"])
-        for i, oid in enumerate(scene.object_ids):
-            key = (oid, tuple(pin.SE3ToXYZQUAT(poses[k][i])), tuple(q[k][scene.base_q_indices]))
-            if key not in known:
-                known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
-            match = known[key]
-            placed[k, i] = match is not None and match.placed
-            if oid == held:
+        for i, oid in enumerate(object_ids):
+            if oid == held:  # grasped must hold; whether it is also placed matters to no rule
                 usable = {h.name: h for h in scene.handles(oid)}
                 if handle_name not in usable:
                     failing.setdefault(oid, []).append((k, f"object {oid} is held through {handle_name!r}, not a "
@@ -258,6 +256,11 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
                     failing.setdefault(oid, []).append((k, f"held object {oid} is not grasped: the gripper is "
                                                            f"{error:.2e} (|log6|) from handle {handle_name}"))
                 continue
+            key = (oid, tuple(pin.SE3ToXYZQUAT(poses[k][i])), tuple(q[k][scene.base_q_indices]))
+            if key not in known:
+                known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
+            match = known[key]
+            placed[k, i] = match is not None and match.placed
             if not placed[k, i]:
                 where = ("no face over any support" if match is None else
                          f"nearest: face {match.face_index} on {match.support} at "
@@ -276,11 +279,11 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
     return placed
 
 
-def _check_placed_motion(scene: Scene, poses: list[list[pin.SE3]], q: np.ndarray, placed: np.ndarray, k: int,
-                         held: set, p: ValidationParams, problems: list[str]) -> None:
+def _check_placed_motion(scene: Scene, object_ids: list[str], poses: list[list[pin.SE3]], q: np.ndarray,
+                         placed: np.ndarray, k: int, held: set, p: ValidationParams, problems: list[str]) -> None:
     """Rule 6: an object placed at waypoints k and k+1, not held in either, does not move (objects on
     the mobile robot's platform: relative to the platform)."""
-    for i, oid in enumerate(scene.object_ids):
+    for i, oid in enumerate(object_ids):
         if oid in held or not (placed[k, i] and placed[k + 1, i]):
             continue
         motion = _log6_norm(poses[k][i], poses[k + 1][i])
@@ -290,11 +293,11 @@ def _check_placed_motion(scene: Scene, poses: list[list[pin.SE3]], q: np.ndarray
                             f"(|log6| {motion:.2e} > {p.motion_tolerance:g})")
 
 
-def _segment_placements(scene: Scene, poses: list[list[pin.SE3]], q: np.ndarray, k: int,
+def _segment_placements(scene: Scene, object_ids: list[str], poses: list[list[pin.SE3]], q: np.ndarray, k: int,
                         held: str | None, tol: float) -> dict[str, Placement]:
     """Where each object is attached through the segment k -> k+1 (world, or the moving platform)."""
     placements = {}
-    for i, oid in enumerate(scene.object_ids):
+    for i, oid in enumerate(object_ids):
         a, b = poses[k][i], poses[k + 1][i]
         if oid != held and scene.robot.spec.platform_link is not None and _on_platform(
                 scene, a, b, q[k], q[k + 1], tol) and \
