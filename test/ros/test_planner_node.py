@@ -41,10 +41,8 @@ from demo_planner_ros.geometry import xyzquat_from_se3
 from demo_planner_ros.planning.termination import CancelToken
 from demo_planner_ros.ros.conversions import trajectory_positions
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
-from demo_planner_ros.ros.markers import key_object_poses
 from demo_planner_ros.ros.plan_client import PlanClient
 from demo_planner_ros.ros.planner_node import PlannerNode
-from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import TASKS_DIR, load_task
 
 TIMEOUT_S = 10.0
@@ -405,8 +403,9 @@ def test_refusals_and_bad_input_keep_the_node_serving(planner: NodeUnderTest, ta
 
 
 def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_path: Path) -> None:
-    # The demonstration puts the box 10 cm off the task's goal: a plan that releases it there was
-    # planned from the replayed frames, not from the task file or its bundled bag.
+    # The demonstration puts the box 10 cm off the task's goal. The task's goal is the truth a path is
+    # judged by, so the request fails naming the object and the distance: that answer came from the
+    # replayed frames (the task's bundled bag agrees with it), and nothing was substituted.
     shift = np.array([-0.10, 0.0, 0.0])
     demo = synthetic_demonstration(goal_shift=shift)
     bag = write_demonstration_bag(tmp_path / "shifted.mcap", demo, task="shelf_1")
@@ -422,17 +421,12 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
     assert _wait_for(lambda: planner.node.buffered_frames() == demo.num_frames, 5.0)
     assert planner.node.frame_counts["rejected"] == 0
 
-    scene = Scene(load_task("shelf_1"), "panda", 0)
-    task_goal = scene.stages[-1]["cracker_box"].pose.translation
     for planner_name in ("keypoint", "demo_guided"):
         response = planner.client.plan(planner=planner_name, seed=1, wait=True, timeout=60)
         assert response.accepted and f"{demo.num_frames} frame(s) from {planner.topic}" in response.message
         result = response.result
-        assert result.success, result.message
-        keys = key_object_poses(scene, trajectory_positions(result.trajectory), result.steps)
-        release = next(k for k in keys if k.action == "release").pose.translation
-        assert np.linalg.norm(release[:2] - (task_goal + shift)[:2]) < 0.02, (planner_name, release)
-        assert np.linalg.norm(release - task_goal) > 0.08
+        assert not result.success and len(result.trajectory.points) == 0
+        assert "goal placement of object cracker_box (stage 1): 100.0 mm" in result.message, result.message
 
 
 # --------------------------------------------------------------------------------------------
