@@ -5,8 +5,9 @@ bags/gtamp_*.mcap (the GuidedTAMPBenchmark recordings, BSD 3-Clause: data/gtamp/
 Robots and base poses, per recording:
 - panda and ur5: the recording's pose files, every pose, ids aligned with the benchmark's;
 - iiwa: the benchmark has no pose file for it, so `sample_base_poses` draws 10 (seed 0) in the
-  bounding box (x, y, z) of the recording's own panda and ur5 poses, widened by IIWA_REGION_MARGIN
-  in x and y, with any yaw (theirs face every direction);
+  bounding box (x, y, z) of those of the recording's own panda and ur5 poses from which the task is
+  feasible (`check_base_pose`), widened by IIWA_REGION_MARGIN in x and y, with any yaw (theirs face
+  every direction);
 - kmr_iiwa: its pose file (the platform moves through its joints), for the waiter recording only.
 
 Usage: .venv/bin/python tools/import_gtamp_recordings.py [--only shelf_0,...] [--iiwa-count 10]
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from demo_planner_ros.demonstration.gtamp_import import benchmark_start_q, check_start_goal, import_gtamp
-from demo_planner_ros.scene.base_poses import sample_base_poses
+from demo_planner_ros.scene.base_poses import check_base_pose, sample_base_poses
 from demo_planner_ros.scene.task import load_task, save_task
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,15 +38,26 @@ SETS = {
 }
 
 
-# In shelf_2 the standing mustard bottle is held only by its side handles, from one side: in the
-# panda/ur5 box alone 1 of 1500 iiwa candidates passed the check (measured), most of the benchmark's
-# own poses fail it too (its X handles are out of the panda's reach from 8 of 11).
-IIWA_REGION_MARGIN = 0.25  # m
+# In shelf_2 the standing mustard bottle is held only by its side handles, from one side: in the box
+# of all 22 panda/ur5 poses 1 of 1500 iiwa candidates passed the check (measured), and 19 of the 22
+# fail it themselves (the side handles are out of reach from most).
+IIWA_REGION_MARGIN = 0.1  # m
 
 
-def iiwa_region(task) -> dict[str, list[float]]:
-    """Bounding box of the task's panda and ur5 base positions, widened in x and y; any yaw."""
-    poses = [p for r in ("panda", "ur5") for p in task.robots.get(r, [])]
+def feasible_poses(task, robots=("panda", "ur5"), seed: int = 0) -> dict[str, list[int]]:
+    """Ids of the task's base poses per robot from which `check_base_pose` finds the task feasible."""
+    out = {}
+    for robot in robots:
+        out[robot] = [k for k, pose in enumerate(task.robots.get(robot, []))
+                      if check_base_pose(task, robot, pose, np.random.default_rng(seed)).ok]
+    return out
+
+
+def iiwa_region(task, feasible: dict[str, list[int]]) -> dict[str, list[float]]:
+    """Bounding box of the feasible panda and ur5 base positions, widened in x and y; any yaw."""
+    poses = [task.robots[r][k] for r, ids in feasible.items() for k in ids]
+    if not poses:
+        raise SystemExit(f"{task.name}: no panda or ur5 base pose of the benchmark is feasible")
     xyz = np.array([p.translation for p in poses])
     m = IIWA_REGION_MARGIN
     return {"x": [float(xyz[:, 0].min()) - m, float(xyz[:, 0].max()) + m],
@@ -72,7 +84,10 @@ def main() -> int:
             print(f"{name}: warning: {w}", file=sys.stderr)
         task = load_task(result.yaml_path)
         if with_iiwa:
-            task.robot_sampling["iiwa"] = iiwa_region(task)
+            feasible = feasible_poses(task, seed=args.seed)
+            print(f"{name}: benchmark poses feasible by check_base_pose: "
+                  + "; ".join(f"{r} {ids} of {len(task.robots[r])}" for r, ids in feasible.items()))
+            task.robot_sampling["iiwa"] = iiwa_region(task, feasible)
             task.robot_start_q["iiwa"] = benchmark_start_q("iiwa")
             task.robots["iiwa"] = []
             task.robots["iiwa"] = sample_base_poses(task, "iiwa", args.iiwa_count, args.seed,
