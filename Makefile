@@ -24,7 +24,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 REQUIREMENTS := requirements/base.txt requirements/hpp.txt requirements/lock.txt
 INTERFACES := msg_schemas/CMakeLists.txt msg_schemas/package.xml \
-	$(wildcard msg_schemas/msg/*.msg) $(wildcard msg_schemas/srv/*.srv)
+	$(wildcard msg_schemas/msg/*.msg) $(wildcard msg_schemas/srv/*.srv) \
+	$(wildcard msg_schemas/action/*.action)
 
 # The ROS wheels install a ROS prefix (share/, lib/, include/) into the venv itself.
 ROS_ENV := PATH="$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(VENV)" AMENT_PREFIX_PATH="$(VENV)"
@@ -58,7 +59,7 @@ $(STAMPS)/msgs: $(INTERFACES) $(STAMPS)/requirements
 	$(ROS_ENV) cmake --install "$(MSG_BUILD)" > "$(MSG_BUILD)/install.log" 2>&1 \
 		|| { cat "$(MSG_BUILD)/install.log"; exit 1; }
 	env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE "$(PY)" -c \
-		'import demo_planner_msgs.msg, demo_planner_msgs.srv; from rclpy.type_support import check_for_type_support as c; c(demo_planner_msgs.srv.PlanFromDemonstration)'
+		'import demo_planner_msgs.msg, demo_planner_msgs.srv, demo_planner_msgs.action; from rclpy.type_support import check_for_type_support as c; c(demo_planner_msgs.srv.PlanFromDemonstration); c(demo_planner_msgs.action.PlanDemonstration)'
 	mkdir -p "$(STAMPS)" && touch "$@"
 
 msgs: $(STAMPS)/msgs

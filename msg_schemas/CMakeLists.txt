@@ -6,15 +6,17 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
-# Every interface file in msg/ and srv/ (a new file is picked up on the next configure).
+# Every interface file in msg/, srv/ and action/ (a new file is picked up on the next configure).
 file(GLOB _interface_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS
-  "${CMAKE_CURRENT_SOURCE_DIR}/msg/*.msg" "${CMAKE_CURRENT_SOURCE_DIR}/srv/*.srv")
+  "${CMAKE_CURRENT_SOURCE_DIR}/msg/*.msg" "${CMAKE_CURRENT_SOURCE_DIR}/srv/*.srv"
+  "${CMAKE_CURRENT_SOURCE_DIR}/action/*.action")
 list(SORT _interface_files)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${_interface_files}
-  DEPENDENCIES std_msgs geometry_msgs trajectory_msgs
+  DEPENDENCIES std_msgs geometry_msgs trajectory_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>demo_planner_msgs</name>
   <version>0.1.0</version>
-  <description>Messages and services of the demonstration-guided manipulation planner (demo_planner_ros).</description>
+  <description>Messages, services and actions of the demonstration-guided manipulation planner (demo_planner_ros).</description>
   <maintainer email="dev@example.com">demo_planner_ros developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,7 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -27,6 +27,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.input_files import MAX_BAG_BYTES, InputFileError, path_exists, read_regular_file
 
 FRAMES_TOPIC = "/demonstration/frames"
 GROUND_TRUTH_TOPIC = "/demonstration/ground_truth"
@@ -470,12 +471,12 @@ def _scan_mcap(buf: bytes) -> _Scan:
 
 
 def _resolve_bag_file(path: Path) -> Path:
-    if path.is_dir():  # a rosbag2 bag folder
+    if path_exists(path) and path.is_dir():  # a rosbag2 bag folder
         files = sorted(path.glob("*.mcap"))
         if len(files) != 1:
             raise BagError(f"{path}: expected one .mcap file in the bag folder, found {len(files)}")
         return files[0]
-    if not path.exists():
+    if not path_exists(path):
         raise BagError(f"{path}: file not found")
     return path
 
@@ -527,7 +528,9 @@ def read_demonstration_bag(path: str | os.PathLike, topic: str = FRAMES_TOPIC,
     path = Path(path)
     file = _resolve_bag_file(path)
     try:
-        buf = file.read_bytes()
+        buf = read_regular_file("demonstration", file, MAX_BAG_BYTES)
+    except InputFileError as exc:
+        raise BagError(str(exc)) from None
     except OSError as exc:
         raise BagError(f"{file}: cannot read ({exc.strerror or exc})") from exc
     if not buf.startswith(_MCAP_MAGIC):

@@ -35,6 +35,24 @@ from demo_planner_ros.benchmark.records import (STATUS_ERROR, STATUS_TIMEOUT, Ru
                                                 make_record, read_results)
 from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep, summarize
 
+PARAMETER_DESCRIPTIONS = {
+    "tasks": "Comma list of bundled task names or task YAML paths to sweep.",
+    "robots": "Comma list of robots (panda, ur5, iiwa, kmr_iiwa); a task lacking one skips it.",
+    "planners": "Comma list of planners: demo_guided, keypoint, hpp.",
+    "poses": "Robot base pose indices: a range '0-9', a list '1,3,5-7' or one integer.",
+    "seeds": "Seeds per run: a range '1-10', a list '1,3,5-7' or one integer.",
+    "max_time": "Time limit of one run in seconds.",
+    "grace": "Seconds past max_time before a run's process is killed and recorded as a timeout.",
+    "workers": "Runs in parallel, each in a job process of its own.",
+    "out": "Folder of results.jsonl (and the sweep's config).",
+    "resume": "true: skip runs already in out/results.jsonl; false: refuse a folder that has results.",
+    "planner_params": "Planner parameter overrides, 'name=value,...' (e.g. translation_noise=0.1).",
+    "run_on_start": "true: start the sweep when the node starts, without calling ~/run.",
+    "use_service": "true: plan through a running planner_node's service instead of job processes.",
+    "planner_service": "The planner_node service used with use_service.",
+    "service_wait": "Seconds to wait for planner_service to appear before a run is recorded as an error.",
+}
+
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
@@ -106,7 +124,8 @@ class BenchmarkNode(Node):
         # `-p max_time:=10` as an integer; `_param` converts to the default's type.
         self._defaults = defaults
         for name, value in defaults.items():
-            self.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
+            self.declare_parameter(name, value, ParameterDescriptor(
+                name=name, description=PARAMETER_DESCRIPTIONS[name], dynamic_typing=True))
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._running = False     # set by start(), cleared by the sweep thread before ~/summary

@@ -19,7 +19,7 @@ from demo_planner_ros.planning.termination import CancelToken
 QUEUED, PLANNING, DONE = "queued", "planning", "done"
 
 
-@dataclass
+@dataclass(eq=False)   # a job is itself: queue lookups compare identity, not fields
 class PlanJob:
     """One planning request as the worker runs it, with its timestamps (time.perf_counter)."""
 
@@ -35,6 +35,7 @@ class PlanJob:
     demonstration: Any = None         # bag path, Demonstration or None (task's bag / placements)
     frames: list | None = None         # topic frames (DemoFrameData), stacked by the worker
     source: str = ""                   # where the demonstration comes from, for messages
+    warnings: list[str] = field(default_factory=list)   # about the request's input, for the result
     wait: bool = False
     cancel: CancelToken = field(default_factory=CancelToken)
     done: threading.Event = field(default_factory=threading.Event)
@@ -123,6 +124,36 @@ class JobQueue:
             except Exception:  # noqa: BLE001 -- publishing failed; the waiter is released anyway
                 pass
         return running, dropped
+
+    def cancel(self, job: PlanJob, message: str = "cancelled before it started") -> str | None:
+        """Cancel one job: "running" (it finishes on the worker), "dropped" (it was queued and is
+        finished here), or None when it is already done."""
+        with self._cond:
+            if job in self._pending:
+                self._pending.remove(job)
+                queued = True
+            else:
+                queued = False
+                running = self._current is job
+        if queued:
+            job.cancel.cancel()
+            job.error = message
+            try:
+                self._complete(job)
+            except Exception:  # noqa: BLE001 -- publishing failed; the waiter is released anyway
+                pass
+            return "dropped"
+        if running:
+            job.cancel.cancel()
+            return "running"
+        return None
+
+    def position(self, job: PlanJob) -> int:
+        """Jobs ahead of a queued one (the running job counts); 0 once it runs or is done."""
+        with self._cond:
+            if job not in self._pending:
+                return 0
+            return self._pending.index(job) + (1 if self._current is not None else 0)
 
     def shutdown(self, timeout: float = 1.5) -> bool:
         """Refuse new jobs, cancel everything, join the worker. True when the worker is gone."""

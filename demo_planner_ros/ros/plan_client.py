@@ -2,9 +2,10 @@
 demo_planner_msgs/srv/PlanFromDemonstration "<yaml>"` does, without the ros2 CLI.
 
     plan_client "{task: shelf_1, planner: demo_guided, wait: true}" [--service /planner_node/plan]
-                [--timeout S] [--brief]
+                [--timeout S] [--full]
 
-Prints the response as YAML. Exit status: 0 accepted (and, with wait, solved); 1 refused or failed;
+Prints the response as YAML, the trajectory as its point count unless --full (a plan's points run
+to hundreds of kilobytes). Exit status: 0 accepted (and, with wait, solved); 1 refused or failed;
 2 bad request text; 3 service not found or no answer in time.
 
 `PlanClient` is the same client as a class (used by `demo-planner demo` and the tests): one node on
@@ -23,19 +24,25 @@ from typing import Any
 import rclpy
 import rclpy.utilities
 import yaml
+from demo_planner_msgs.action import PlanDemonstration
 from demo_planner_msgs.msg import PlanResult
 from demo_planner_msgs.srv import PlanFromDemonstration
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from demo_planner_ros.ros.conversions import FieldError, message_to_data, set_message_fields
+from demo_planner_ros.ros.qos import STATUS_QOS, service_qos
 
 DEFAULT_SERVICE = "/planner_node/plan"
-RESULT_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
+# Transient local: the node's latched last result reaches a client that subscribes after it; the
+# depth keeps every result of a burst until the client reads them.
+RESULT_QOS = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
+                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class ServiceUnavailable(RuntimeError):
@@ -51,7 +58,7 @@ def request_from_yaml(text: str) -> PlanFromDemonstration.Request:
     return set_message_fields(PlanFromDemonstration.Request(), values or {}, "PlanFromDemonstration request")
 
 
-def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = False) -> str:
+def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = True) -> str:
     data = message_to_data(response)
     if brief:
         points = data["result"]["trajectory"]["points"]
@@ -79,12 +86,14 @@ class PlanClient:
         self.executor.add_node(self.node)
         base = base_name(service)
         self.service = service
-        self._plan = self.node.create_client(PlanFromDemonstration, service)
+        # A burst of requests from this client gets a burst of answers: the default depth (10) loses them.
+        self._plan = self.node.create_client(PlanFromDemonstration, service, qos_profile=service_qos())
+        self.action = ActionClient(self.node, PlanDemonstration, f"{base}/plan_demonstration")
         self._cancel = self.node.create_client(Trigger, f"{base}/cancel")
         self._clear = self.node.create_client(Trigger, f"{base}/clear_demonstration")
         self.statuses: list[dict[str, str]] = []
         self.results: list[PlanResult] = []
-        self.node.create_subscription(DiagnosticArray, f"{base}/status", self._on_status, RESULT_QOS)
+        self.node.create_subscription(DiagnosticArray, f"{base}/status", self._on_status, STATUS_QOS)
         self.node.create_subscription(PlanResult, f"{base}/result", self.results.append, RESULT_QOS)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
@@ -92,6 +101,7 @@ class PlanClient:
             self.statuses.append({kv.key: kv.value for kv in status.values})
 
     def close(self) -> None:
+        self.action.destroy()
         self.executor.shutdown()
         self.node.destroy_node()
         if self._own_context:
@@ -105,10 +115,10 @@ class PlanClient:
 
     # ------------------------------------------------------------------------------ calls
     def wait_for_service(self, timeout: float = 10.0) -> bool:
-        """True once ~/plan (and its siblings) are discovered, spinning meanwhile."""
+        """True once ~/plan (and its siblings, the action among them) are discovered, spinning meanwhile."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if all(c.service_is_ready() for c in (self._plan, self._cancel, self._clear)):
+            if all(c.service_is_ready() for c in (self._plan, self._cancel, self._clear)) and self.action.server_is_ready():
                 return True
             self.executor.spin_once(timeout_sec=0.05)
         return False
@@ -136,6 +146,13 @@ class PlanClient:
         if not isinstance(request, PlanFromDemonstration.Request):
             request = set_message_fields(PlanFromDemonstration.Request(), {**(request or {}), **fields})
         return self._plan.call_async(request)
+
+    def send_goal_async(self, goal: PlanDemonstration.Goal | dict | None = None,
+                        feedback_callback: Callable[[Any], None] | None = None, **fields: Any) -> Any:
+        """Send a ~/plan_demonstration goal; the Future gives its ClientGoalHandle (spin `executor`)."""
+        if not isinstance(goal, PlanDemonstration.Goal):
+            goal = set_message_fields(PlanDemonstration.Goal(), {**(goal or {}), **fields})
+        return self.action.send_goal_async(goal, feedback_callback=feedback_callback)
 
     def cancel(self, timeout: float = 5.0) -> Trigger.Response:
         return self._call(self._cancel, Trigger.Request(), timeout)
@@ -167,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--service", default=DEFAULT_SERVICE, help=f"service name (default {DEFAULT_SERVICE})")
     parser.add_argument("--timeout", type=float, default=None,
                         help="seconds to wait for the answer (default: max_planning_time + 30, or 120)")
-    parser.add_argument("--brief", action="store_true", help="print the trajectory's point count, not its points")
+    parser.add_argument("--full", action="store_true", help="print the trajectory's points, not only their count")
+    parser.add_argument("--brief", action="store_true", help="the default: the trajectory's point count only")
     args = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     try:
         request = request_from_yaml(args.request)
@@ -185,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     print("response:")
-    print(response_to_yaml(response, args.brief), end="")
+    print(response_to_yaml(response, brief=not args.full), end="")
     ok = response.accepted and (not request.wait or response.result.success)
     return 0 if ok else 1
 

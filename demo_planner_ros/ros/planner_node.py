@@ -2,19 +2,27 @@
 
 Interfaces (names relative to the node, default /planner_node):
   ~/plan                 demo_planner_msgs/srv/PlanFromDemonstration: checks the request, queues a job
+  ~/plan_demonstration   demo_planner_msgs/action/PlanDemonstration: the same as a goal, with search
+                         progress as feedback and a cancel per goal; a goal whose client is gone is
+                         cancelled
   ~/cancel               std_srvs/Trigger: cancels the running job and empties the queue
-  ~/clear_demonstration  std_srvs/Trigger: empties the demonstration frame buffer
-  <demonstration_topic>  demo_planner_msgs/msg/DemoFrame in: bounded buffer of checked frames
-  ~/result               demo_planner_msgs/msg/PlanResult of every job (success or not)
-  ~/trajectory           trajectory_msgs/JointTrajectory of every solved job
+  ~/clear_demonstration  std_srvs/Trigger: empties the demonstration frame buffer and its refusals
+  <demonstration_topic>  demo_planner_msgs/msg/DemoFrame in (best effort): bounded buffer of checked frames
+  ~/result               demo_planner_msgs/msg/PlanResult of every job, success or not (latched)
+  ~/trajectory           trajectory_msgs/JointTrajectory of every solved job (latched, stamp zero)
   ~/status               diagnostic_msgs/DiagnosticArray, 1 Hz and at each job start and end
   ~/scene_markers        visualization_msgs/MarkerArray (transient local): furniture, objects, base
   ~/path_markers         visualization_msgs/MarkerArray (transient local): last plan's gripper path
 
+Every request is checked before it is queued, and every refusal names the field and the reason:
+path fields must name regular files (input_files), frames refused since the last clear fail a
+request that would plan from the topic, instead of the task's bag standing in for them.
+
 Threading: one worker thread plans (jobs.JobQueue); the MultiThreadedExecutor keeps serving the
-service, the subscription, cancel and status meanwhile. ~/plan is in a reentrant group so that a
-wait=true call blocks one executor thread on the job's Event without holding up anything else.
-SIGINT/SIGTERM: the running job is cancelled, the worker joined, the executor's threads stopped.
+service, the subscription, cancel and status meanwhile. ~/plan and the action are in a reentrant
+group so that a wait=true call or a goal blocks one executor thread on the job's Event without
+holding up anything else. SIGINT/SIGTERM: the running job is cancelled, the worker joined, the
+executor's threads stopped.
 """
 
 from __future__ import annotations
@@ -26,8 +34,8 @@ import sys
 import threading
 import time
 import traceback
-from collections import deque
-from dataclasses import dataclass
+from collections import Counter, deque
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,70 +43,92 @@ import numpy as np
 import rclpy
 import rclpy.logging
 import rclpy.utilities
+from demo_planner_msgs.action import PlanDemonstration
 from demo_planner_msgs.msg import DemoFrame, PlanResult
 from demo_planner_msgs.srv import PlanFromDemonstration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, frames_to_demonstration
+from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
+from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.planner import PLANNERS, plan
 from demo_planner_ros.ros.conversions import (FrameError, check_frame, failed_result, frame_from_msg,
                                               outcome_to_result)
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
+from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
 
 NODE_NAME = "planner_node"
-FRAME_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
-                       durability=QoSDurabilityPolicy.VOLATILE, history=QoSHistoryPolicy.KEEP_LAST)
-LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-RESULT_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
 STATUS_PERIOD_S = 1.0
+FEEDBACK_PERIOD_S = 0.25      # action feedback, and how often a goal's client is looked for
 WARN_THROTTLE_S = 2.0
+CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to stop before it answers
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
+MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
+REFUSAL_REASONS_KEPT = 5      # distinct frame-refusal reasons quoted when a request fails for them
+# A node already on the graph shows up in a new participant's graph within this time: on this
+# machine (Fast DDS, loopback) in 0.05-0.3 s over 20 starts; the margin covers a loaded machine.
+NAME_CHECK_S = 1.0
+TRAJECTORY_JOINTS = ("all", "arm")
 
 _P = ParameterType
-# name -> (default, type, read-only after start, description)
-PARAMETERS: dict[str, tuple[Any, int, bool, str]] = {
-    "task": ("shelf_1", _P.PARAMETER_STRING, True,
-             "Bundled task name or path to a task YAML; its scene is loaded at start-up. Requests "
-             "with an empty task use it."),
-    "robot": ("", _P.PARAMETER_STRING, True,
-              "Robot for requests with an empty robot on this task; empty = the task's default robot."),
-    "robot_pose_id": (0, _P.PARAMETER_INTEGER, True,
-                      "Stored robot base pose loaded at start-up and used by requests whose "
-                      "robot_pose_id is -1."),
-    "planner": ("demo_guided", _P.PARAMETER_STRING, False,
-                f"Planner for requests with an empty planner: {', '.join(PLANNERS)}."),
-    "max_planning_time": (60.0, _P.PARAMETER_DOUBLE, False,
-                          "Time limit in seconds (a float, e.g. 30.0) for requests whose "
-                          "max_planning_time is 0."),
-    "translation_noise": (0.2, _P.PARAMETER_DOUBLE, False,
-                          "Sigma in metres of the demonstration-guided sampler's position noise."),
-    "rotation_noise": (float(np.deg2rad(1.0)), _P.PARAMETER_DOUBLE, False,
-                       "Sigma in radians (not degrees) of the guided sampler's rotation noise; "
-                       "default 0.01745 rad = 1 degree."),
-    "demonstration_topic": (FRAMES_TOPIC, _P.PARAMETER_STRING, True,
-                            "Topic of demo_planner_msgs/msg/DemoFrame whose frames are buffered for "
-                            "requests with an empty demonstration."),
-    "frame_id": ("world", _P.PARAMETER_STRING, True,
-                 "World frame: frames in another frame are refused; outputs are stamped with it."),
-    "max_buffered_frames": (10000, _P.PARAMETER_INTEGER, True,
-                            "Frames kept from the topic; the oldest are dropped (with a warning)."),
-    "queue_size": (1, _P.PARAMETER_INTEGER, True,
-                   "Jobs allowed to wait while one plans; further requests are refused."),
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    default: Any
+    kind: int
+    read_only: bool
+    description: str
+    range: tuple[float, float] | None = None   # inclusive; declared in the descriptor, so `ros2 param describe` shows it
+
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    "task": ParameterSpec("shelf_1", _P.PARAMETER_STRING, True,
+                          "Bundled task name or path to a task YAML; its scene is loaded at start-up. "
+                          "Requests with an empty task use it."),
+    "robot": ParameterSpec("", _P.PARAMETER_STRING, True,
+                           "Robot for requests with an empty robot on this task; empty = the task's default robot."),
+    "robot_pose_id": ParameterSpec(0, _P.PARAMETER_INTEGER, True,
+                                   "Stored robot base pose loaded at start-up and used by requests whose "
+                                   "robot_pose_id is -1 (the field's default).", (0, 999)),
+    "planner": ParameterSpec("demo_guided", _P.PARAMETER_STRING, False,
+                             f"Planner for requests with an empty planner: {', '.join(PLANNERS)}."),
+    "max_planning_time": ParameterSpec(60.0, _P.PARAMETER_DOUBLE, False,
+                                       "Time limit in seconds (a float, e.g. 30.0) for requests whose "
+                                       "max_planning_time is 0.", (0.001, 86400.0)),
+    "translation_noise": ParameterSpec(0.2, _P.PARAMETER_DOUBLE, False,
+                                       "Sigma in metres of the demonstration-guided sampler's position noise.",
+                                       (0.0, 10.0)),
+    "rotation_noise": ParameterSpec(float(np.deg2rad(1.0)), _P.PARAMETER_DOUBLE, False,
+                                    "Sigma in radians (not degrees) of the guided sampler's rotation noise; "
+                                    "default 0.01745 rad = 1 degree.", (0.0, math.pi)),
+    "demonstration_topic": ParameterSpec(FRAMES_TOPIC, _P.PARAMETER_STRING, True,
+                                         "Topic of demo_planner_msgs/msg/DemoFrame whose frames are buffered "
+                                         "for requests with an empty demonstration."),
+    "frame_id": ParameterSpec("world", _P.PARAMETER_STRING, True,
+                              "World frame: frames in another frame are refused; outputs are stamped with it."),
+    "max_buffered_frames": ParameterSpec(10000, _P.PARAMETER_INTEGER, True,
+                                         "Frames kept from the topic; the oldest are dropped (with a warning).",
+                                         (1, 1_000_000)),
+    "queue_size": ParameterSpec(1, _P.PARAMETER_INTEGER, True,
+                                "Jobs allowed to wait while one plans; further requests are refused.", (0, 1000)),
+    "trajectory_joints": ParameterSpec("all", _P.PARAMETER_STRING, False,
+                                       "Joints of the trajectories sent (~/trajectory and results): all = arm "
+                                       "and fingers, arm = without the finger joints, for an arm controller."),
 }
 
 
@@ -123,12 +153,27 @@ class NodeConfig:
     frame_id: str
     max_buffered_frames: int
     queue_size: int
+    trajectory_joints: str
+
+
+def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=name, type=spec.kind, description=spec.description,
+                                     read_only=spec.read_only)
+    if spec.range is not None:
+        lo, hi = spec.range
+        if spec.kind == _P.PARAMETER_INTEGER:
+            descriptor.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return descriptor
 
 
 def check_tunable(name: str, value: Any) -> str | None:
-    """Why a value of a runtime-settable parameter is refused, or None."""
+    """Why a value of a runtime-settable parameter is refused, or None (NaN slips past a range check)."""
     if name == "planner" and value not in PLANNERS:
         return f"planner must be one of {', '.join(PLANNERS)}, got {value!r}"
+    if name == "trajectory_joints" and value not in TRAJECTORY_JOINTS:
+        return f"trajectory_joints must be one of {', '.join(TRAJECTORY_JOINTS)}, got {value!r}"
     if name == "max_planning_time" and not (math.isfinite(value) and value > 0):
         return f"max_planning_time must be > 0 s, got {value}"
     if name in ("translation_noise", "rotation_noise") and not (math.isfinite(value) and value >= 0):
@@ -140,16 +185,66 @@ def _hpp_available() -> bool:
     return importlib.util.find_spec("demo_planner_ros.baselines.hpp") is not None
 
 
+def _bag_file(path: Path) -> Path:
+    """The file a demonstration field names: the path, or the one .mcap of a rosbag2 folder."""
+    try:
+        is_dir = path.is_dir()
+    except (OSError, ValueError):     # a name too long for the file system: check_regular_file says so
+        return path
+    if not is_dir:
+        return path
+    files = [f for f in path.glob("*.mcap")][:2]
+    if len(files) != 1:
+        raise InputFileError(f"demonstration: {path} is a directory, not a regular file "
+                             f"(nor a rosbag2 folder with one .mcap file)")
+    return files[0]
+
+
+def _drop_finger_joints(trajectory: JointTrajectory, robot: str) -> None:
+    """Keep the arm's joints only (trajectory_joints: arm), in place."""
+    fingers = set(robot_spec(robot).finger_joint_names)
+    keep = [i for i, name in enumerate(trajectory.joint_names) if name not in fingers]
+    trajectory.joint_names = [trajectory.joint_names[i] for i in keep]
+    for point in trajectory.points:
+        for attr in ("positions", "velocities", "accelerations"):
+            values = list(getattr(point, attr))
+            if values:
+                setattr(point, attr, [values[i] for i in keep])
+
+
+@dataclass
+class _Goal:
+    """An action goal being planned: its job and the feedback subscriptions its client may own."""
+
+    handle: Any
+    job: PlanJob
+    clients: set = field(default_factory=set)   # feedback subscription gids seen when it began
+
+
 class PlannerNode(Node):
-    """See the module docstring. Raises StartupError when parameters or the task are unusable."""
+    """See the module docstring. Raises StartupError when parameters or the task are unusable, or
+    when another node of the same name is running."""
 
     def __init__(self, node_name: str = NODE_NAME, **node_kwargs: Any):
         super().__init__(node_name, **node_kwargs)
         try:
+            self._refuse_duplicate_name()
             self._setup()
         except Exception:
             self.destroy_node()
             raise
+
+    def _refuse_duplicate_name(self) -> None:
+        """Two nodes of one name would both serve every request (both plan, both answer)."""
+        me = (self.get_name(), self.get_namespace())
+        deadline = time.monotonic() + NAME_CHECK_S
+        while True:
+            if self.get_node_names_and_namespaces().count(me) > 1:
+                raise StartupError(f"another node named {self.get_fully_qualified_name()} is already running; "
+                                   "stop it or start this one under another name (-r __node:=NAME)")
+            if time.monotonic() >= deadline:
+                return
+            time.sleep(0.02)
 
     def _setup(self) -> None:
         self.config = self._declare_parameters()
@@ -168,28 +263,38 @@ class PlannerNode(Node):
         self._scenes: dict[tuple, Scene] = {(str(self.task.source), self.robot_name, cfg.robot_pose_id): self.scene}
 
         self._lock = threading.Lock()
-        self._frames: deque = deque(maxlen=cfg.max_buffered_frames)
+        self._frames: deque = deque(maxlen=cfg.max_buffered_frames)   # (frame, arrival time) pairs
         self.frame_counts = {"received": 0, "rejected": 0, "dropped": 0}
+        self._refusals: Counter = Counter()     # reason -> frames refused for it since the last clear
         self._waiters = 0
         self.executor_threads = min(cfg.queue_size, MAX_QUEUE_THREADS) + 4
         self._max_waiters = self.executor_threads - 3   # keep threads for frames, status and cancel
         self._last_job: PlanJob | None = None
+        self._goals: dict[bytes, _Goal] = {}
         self.timings: deque = deque(maxlen=100)          # per job: queue and response overheads (s)
 
         plan_group = ReentrantCallbackGroup()
         control_group = MutuallyExclusiveCallbackGroup()
         frames_group = MutuallyExclusiveCallbackGroup()
         status_group = MutuallyExclusiveCallbackGroup()
-        self._result_pub = self.create_publisher(PlanResult, "~/result", RESULT_QOS)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, "~/trajectory", RESULT_QOS)
-        self._status_pub = self.create_publisher(DiagnosticArray, "~/status", RESULT_QOS)
+        self._result_pub = self.create_publisher(PlanResult, "~/result", LATCHED_QOS)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, "~/trajectory", LATCHED_QOS)
+        self._status_pub = self.create_publisher(DiagnosticArray, "~/status", STATUS_QOS)
         self._scene_markers_pub = self.create_publisher(MarkerArray, "~/scene_markers", LATCHED_QOS)
         self._path_markers_pub = self.create_publisher(MarkerArray, "~/path_markers", LATCHED_QOS)
         self.create_subscription(DemoFrame, cfg.demonstration_topic, self._on_frame, FRAME_QOS,
                                  callback_group=frames_group)
-        self.create_service(PlanFromDemonstration, "~/plan", self._on_plan, callback_group=plan_group)
+        # The request history holds the queue, the waiting callers and a burst of REQUEST_BURST more.
+        requests = service_qos(REQUEST_BURST + cfg.queue_size + self._max_waiters)
+        self.create_service(PlanFromDemonstration, "~/plan", self._on_plan, qos_profile=requests,
+                            callback_group=plan_group)
         self.create_service(Trigger, "~/cancel", self._on_cancel, callback_group=control_group)
         self.create_service(Trigger, "~/clear_demonstration", self._on_clear, callback_group=control_group)
+        self._action = ActionServer(self, PlanDemonstration, "~/plan_demonstration", self._execute_goal,
+                                    goal_callback=self._on_goal, cancel_callback=self._on_goal_cancel,
+                                    goal_service_qos_profile=requests, result_service_qos_profile=requests,
+                                    cancel_service_qos_profile=requests, callback_group=plan_group)
+        self._feedback_topic = self.resolve_topic_name("~/plan_demonstration") + "/_action/feedback"
         self.create_timer(STATUS_PERIOD_S, self.publish_status, callback_group=status_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._scene_markers_pub.publish(scene_markers(self.scene, cfg.frame_id, self.get_clock().now().to_msg()))
@@ -197,24 +302,17 @@ class PlannerNode(Node):
         self.get_logger().info(
             f"ready: task {self.task.name}, robot {self.robot_name} pose {cfg.robot_pose_id}, planner "
             f"{cfg.planner}, frames from {self.resolve_topic_name(cfg.demonstration_topic)}, "
-            f"service {self.resolve_service_name('~/plan')}")
+            f"service {self.resolve_service_name('~/plan')}, action {self.resolve_topic_name('~/plan_demonstration')}")
 
     # ------------------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> NodeConfig:
         values = {}
-        for name, (default, kind, read_only, description) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(name=name, type=kind, description=description, read_only=read_only)
+        for name, spec in PARAMETERS.items():
             try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
+                values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
-        if values["robot_pose_id"] < 0:
-            problems.append(f"robot_pose_id must be >= 0, got {values['robot_pose_id']}")
-        if values["max_buffered_frames"] < 1:
-            problems.append(f"max_buffered_frames must be >= 1, got {values['max_buffered_frames']}")
-        if values["queue_size"] < 0:
-            problems.append(f"queue_size must be >= 0, got {values['queue_size']}")
         if not values["frame_id"]:
             problems.append("frame_id must not be empty")
         if values["planner"] == "hpp" and not _hpp_available():
@@ -236,17 +334,20 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------------------ frames
     def _on_frame(self, msg: DemoFrame) -> None:
         counts = self.frame_counts
-        stamp = None
-        if msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0:
-            stamp = self.get_clock().now().nanoseconds * 1e-9   # unstamped: arrival time
+        arrival = self.get_clock().now().nanoseconds * 1e-9
         try:
-            frame = frame_from_msg(msg, stamp)
+            frame = frame_from_msg(msg)     # a stamp of 0 is a stamp (the bundled bags start at t = 0)
             check_frame(frame, self._known_ids, self.config.frame_id)
         except FrameError as exc:
             with self._lock:
                 counts["received"] += 1
                 counts["rejected"] += 1
                 rejected = counts["rejected"]
+                reason = str(exc)
+                if reason in self._refusals or len(self._refusals) < REFUSAL_REASONS_KEPT:
+                    self._refusals[reason] += 1
+                else:
+                    self._refusals["(other reasons)"] += 1
             self.get_logger().warning(f"demonstration frame refused ({rejected} so far): {exc}",
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
@@ -255,7 +356,7 @@ class PlannerNode(Node):
             full = len(self._frames) == self._frames.maxlen
             if full:
                 counts["dropped"] += 1
-            self._frames.append(frame)
+            self._frames.append((frame, arrival))
             dropped = counts["dropped"]
         if full:
             self.get_logger().warning(
@@ -270,28 +371,67 @@ class PlannerNode(Node):
     def _on_clear(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._lock:
             n = len(self._frames)
+            refused = sum(self._refusals.values())
             self._frames.clear()
+            self._refusals.clear()
         response.success = True
-        response.message = f"cleared {n} demonstration frame(s)"
+        response.message = f"cleared {n} demonstration frame(s)" + (f" and {refused} refusal(s)" if refused else "")
         self.get_logger().info(response.message)
         return response
 
+    def _topic_frames(self, job: PlanJob, topic: str) -> None:
+        """Put the buffered frames into the job, or refuse it when frames were refused since the clear."""
+        with self._lock:
+            pairs = list(self._frames)
+            refusals = dict(self._refusals)
+        if refusals:
+            total = sum(refusals.values())
+            reasons = "; ".join(f"{n} x {why}" for why, n in refusals.items())
+            raise RequestError(
+                f"demonstration: {total} frame(s) on {topic} were refused since the last "
+                f"~/clear_demonstration ({reasons}); fix the publisher and call ~/clear_demonstration, "
+                "or give demonstration: <bag path>")
+        if not pairs:
+            return
+        frames = [f for f, _ in pairs]
+        stamps = np.array([f.stamp for f in frames])
+        if len(frames) > 1 and np.all(stamps == stamps[0]):
+            # One stamp for every frame: the publisher does not stamp; the arrival order is all there is.
+            frames = [DemoFrameData(stamp=arrival, frame_id=f.frame_id, object_ids=f.object_ids, poses=f.poses,
+                                    grasped=f.grasped, confidence=f.confidence) for f, arrival in pairs]
+            job.warnings.append(f"all {len(frames)} frames carry the stamp {stamps[0]:g} s; "
+                                "ordered by arrival time instead")
+        else:
+            backwards = int(np.sum(np.diff(stamps) < 0))
+            if backwards:
+                job.warnings.append(f"{backwards} frame(s) arrived stamped earlier than the frame before "
+                                    "(stamps run backwards); planned from the frames sorted by stamp")
+        job.frames, job.source = frames, f"{len(frames)} frame(s) from {topic}"
+
     # ------------------------------------------------------------------------------ requests
-    def make_job(self, request: PlanFromDemonstration.Request) -> PlanJob:
-        """The job a request asks for, with every default resolved; RequestError if refused."""
+    def make_job(self, request: Any, wait: bool | None = None) -> PlanJob:
+        """The job a ~/plan request or an action goal asks for, with every default resolved;
+        RequestError, naming the field, if refused."""
         cfg = self.config
+        for name in ("task", "demonstration", "robot", "planner"):
+            value = getattr(request, name)
+            if len(value) > MAX_FIELD_CHARS:
+                raise RequestError(f"{name}: {len(value)} characters (at most {MAX_FIELD_CHARS})")
         task_name = request.task.strip()
         same_task = not task_name or task_name == cfg.task
         try:
+            if not same_task and (task_name.endswith((".yaml", ".yml")) or "/" in task_name):
+                check_regular_file("task", Path(task_name).expanduser(), MAX_TASK_BYTES)
             task = self.task if same_task else load_task(task_name)
         except ValueError as exc:
-            raise RequestError(str(exc)) from None
+            why = str(exc)
+            raise RequestError(why if why.startswith("task:") else f"task: {why}") from None
         robot = request.robot.strip() or ((cfg.robot or task.default_robot) if same_task else task.default_robot)
         try:
             robot = robot_spec(robot).name
             poses = task.base_poses(robot)
         except ValueError as exc:
-            raise RequestError(str(exc)) from None
+            raise RequestError(f"robot: {exc}") from None
         pose_id = int(request.robot_pose_id)
         if pose_id < -1:
             raise RequestError(f"robot_pose_id {pose_id} is invalid (-1 = default, else 0..{len(poses) - 1})")
@@ -302,9 +442,9 @@ class PlannerNode(Node):
                                f"base poses for {robot} (0..{len(poses) - 1})")
         planner = request.planner.strip() or self._tunable("planner")
         if planner not in PLANNERS:
-            raise RequestError(f"unknown planner {planner!r} (planners: {', '.join(PLANNERS)})")
+            raise RequestError(f"planner: unknown planner {planner!r} (planners: {', '.join(PLANNERS)})")
         if planner == "hpp" and not _hpp_available():
-            raise RequestError("planner hpp is not available in this installation")
+            raise RequestError("planner: hpp is not available in this installation")
         max_time = float(request.max_planning_time)
         if not math.isfinite(max_time) or max_time < 0:
             raise RequestError(f"max_planning_time must be >= 0 s (0 = the node's default), got {max_time}")
@@ -313,30 +453,59 @@ class PlannerNode(Node):
 
         job = PlanJob(id=0, task=str(task.source or task_name), robot=robot, robot_pose_id=pose_id,
                       planner=planner, seed=int(request.seed), max_planning_time=max_time,
-                      max_iterations=int(request.max_iterations), wait=bool(request.wait),
+                      max_iterations=int(request.max_iterations),
+                      wait=bool(request.wait) if wait is None else wait,
                       params={"translation_noise": float(self._tunable("translation_noise")),
                               "rotation_noise": float(self._tunable("rotation_noise"))})
         bag = request.demonstration.strip()
         if bag:
             path = Path(bag).expanduser()
-            if not path.exists():
-                raise RequestError(f"demonstration bag {bag} not found")
+            try:
+                file = _bag_file(path)
+                check_regular_file("demonstration", file, MAX_BAG_BYTES)
+            except InputFileError as exc:
+                raise RequestError(str(exc)) from None
             job.demonstration, job.source = str(path), f"bag {path}"
             return job
-        with self._lock:
-            frames = list(self._frames)
         topic = self.resolve_topic_name(cfg.demonstration_topic)
-        if frames:
-            job.frames, job.source = frames, f"{len(frames)} frame(s) from {topic}"
-        elif task.demonstration is not None and Path(task.demonstration).exists():
+        self._topic_frames(job, topic)
+        if job.frames is not None:
+            return job
+        if task.demonstration is not None and Path(task.demonstration).exists():
             job.source = f"the task's bag {task.demonstration}"
         elif planner == "demo_guided":
-            raise RequestError(f"planner demo_guided needs a demonstration: no frames received on {topic} "
+            raise RequestError(f"demonstration: planner demo_guided needs a demonstration: no frames received on {topic} "
                                f"and task {task.name} has no bag; replay one (bag_play) or give "
                                "demonstration: <bag path>")
         else:
             job.source = f"the placements of task {task.name} (no demonstration)"
         return job
+
+    def _submit(self, job: PlanJob) -> int:
+        """Queue a job (its id set); QueueFull or RequestError when refused. Returns its position."""
+        with self._lock:
+            if job.wait and self._waiters >= self._max_waiters:
+                raise RequestError(f"{self._waiters} requests already wait for their result; "
+                                   "send this one with wait: false (or later)")
+            job.id = self.jobs.next_id()
+            position = self.jobs.submit(job)
+            if job.wait:
+                self._waiters += 1
+        return position
+
+    def _wait_done(self, job: PlanJob, tick: Any = None) -> None:
+        """Block (an executor thread) until the job is done, calling tick() every FEEDBACK_PERIOD_S."""
+        try:
+            while not job.done.wait(FEEDBACK_PERIOD_S if tick is not None else None):
+                tick()
+        finally:
+            with self._lock:
+                self._waiters -= 1
+
+    def _accepted_message(self, job: PlanJob, position: int) -> str:
+        where = "started" if position == 0 else f"queued behind {position} job(s)"
+        return (f"job {job.id} {where}: {job.planner} on {Path(job.task).stem} ({job.robot} pose "
+                f"{job.robot_pose_id}), demonstration: {job.source}")
 
     def _on_plan(self, request: PlanFromDemonstration.Request,
                  response: PlanFromDemonstration.Response) -> PlanFromDemonstration.Response:
@@ -344,36 +513,30 @@ class PlannerNode(Node):
         try:
             job = self.make_job(request)
             job.received = received
-            with self._lock:
-                if job.wait and self._waiters >= self._max_waiters:
-                    raise RequestError(f"{self._waiters} requests already wait for their result; "
-                                       "send this one with wait: false")
-                job.id = self.jobs.next_id()
-                position = self.jobs.submit(job)
-                if job.wait:
-                    self._waiters += 1
+            position = self._submit(job)
         except (RequestError, QueueFull) as exc:
             response.accepted = False
             response.message = str(exc)
             self.get_logger().warning(f"plan request refused: {exc}")
             return response
+        except Exception as exc:  # noqa: BLE001 -- a bug must refuse the request, not kill the node
+            response.accepted = False
+            response.message = f"internal error: {type(exc).__name__}: {exc}"
+            self.get_logger().error(f"plan request failed:\n{traceback.format_exc()}")
+            return response
         response.accepted = True
         response.job_id = job.id
-        where = "started" if position == 0 else f"queued behind {position} job(s)"
-        response.message = (f"job {job.id} {where}: {job.planner} on {Path(job.task).stem} ({job.robot} pose "
-                            f"{job.robot_pose_id}), demonstration: {job.source}")
+        response.message = self._accepted_message(job, position)
         self.get_logger().info(response.message)
         if job.wait:
-            try:
-                job.done.wait()
-            finally:
-                with self._lock:
-                    self._waiters -= 1
-            response.result = job.result or failed_result(
-                job.id, job.planner, "the node shut down before the job finished", job.elapsed(),
-                self.config.frame_id)
+            self._wait_done(job)
+            response.result = self._result_of(job)
             self._record_response(job)
         return response
+
+    def _result_of(self, job: PlanJob) -> PlanResult:
+        return job.result or failed_result(job.id, job.planner, "the node shut down before the job finished",
+                                           job.elapsed(), self.config.frame_id)
 
     def _record_response(self, job: PlanJob) -> None:
         now = time.perf_counter()
@@ -388,13 +551,84 @@ class PlannerNode(Node):
         running, dropped = self.jobs.cancel_all()
         parts = []
         if running is not None:
-            parts.append(f"cancelled job {running.id}")
+            # Say "cancelled" only once the job has stopped: a job that is still reading its input
+            # (or stuck in one long C call) is reported as such.
+            if running.done.wait(CANCEL_WAIT_S):
+                parts.append(f"cancelled job {running.id}")
+            else:
+                parts.append(f"asked job {running.id} to stop, but it is still running after "
+                             f"{CANCEL_WAIT_S:g} s")
         if dropped:
             parts.append(f"dropped queued job(s) {', '.join(str(j.id) for j in dropped)}")
-        response.success = bool(parts)
+        response.success = bool(parts) and (running is None or running.done.is_set())
         response.message = " and ".join(parts) if parts else "nothing to cancel: no job is planning or queued"
         self.get_logger().info(response.message)
         return response
+
+    # ------------------------------------------------------------------------------ action
+    def _on_goal(self, _goal: PlanDemonstration.Goal) -> GoalResponse:
+        # Every goal is taken: a refused one ends at once with accepted false and the reason, which
+        # a goal response (accept / reject, no text) could not carry.
+        return GoalResponse.REJECT if self.jobs.closed else GoalResponse.ACCEPT
+
+    def _on_goal_cancel(self, goal_handle: Any) -> CancelResponse:
+        goal = self._goals.get(bytes(goal_handle.goal_id.uuid))
+        if goal is not None:
+            self.jobs.cancel(goal.job)
+        return CancelResponse.ACCEPT
+
+    def _feedback_clients(self) -> set:
+        return {bytes(info.endpoint_gid) for info in self.get_subscriptions_info_by_topic(self._feedback_topic)}
+
+    def _execute_goal(self, goal_handle: Any) -> PlanDemonstration.Result:
+        try:
+            job = self.make_job(goal_handle.request, wait=True)
+            position = self._submit(job)
+        except (RequestError, QueueFull) as exc:
+            self.get_logger().warning(f"plan goal refused: {exc}")
+            goal_handle.abort()
+            return PlanDemonstration.Result(accepted=False, message=str(exc))
+        except Exception as exc:  # noqa: BLE001 -- a bug must refuse the goal, not kill the node
+            self.get_logger().error(f"plan goal failed:\n{traceback.format_exc()}")
+            goal_handle.abort()
+            return PlanDemonstration.Result(accepted=False, message=f"internal error: {type(exc).__name__}: {exc}")
+        message = self._accepted_message(job, position)
+        self.get_logger().info(f"goal: {message}")
+        key = bytes(goal_handle.goal_id.uuid)
+        goal = _Goal(goal_handle, job, self._feedback_clients())
+        self._goals[key] = goal
+        if goal_handle.is_cancel_requested:    # cancelled before its job existed
+            self.jobs.cancel(job)
+        try:
+            self._wait_done(job, lambda: self._goal_tick(goal))
+        finally:
+            self._goals.pop(key, None)
+        result = self._result_of(job)
+        if result.success:
+            goal_handle.succeed()
+        elif goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return PlanDemonstration.Result(accepted=True, job_id=job.id, message=message, result=result)
+
+    def _goal_tick(self, goal: _Goal) -> None:
+        """Feedback, and the cancel of a goal whose client left the graph."""
+        job = goal.job
+        present = self._feedback_clients()
+        if not goal.clients:
+            goal.clients = present       # the client's subscription had not been discovered yet
+        elif not goal.clients & present and not job.cancel.cancelled:
+            # Every feedback subscriber there was when the goal began is gone, the goal's client among them.
+            self.get_logger().warning(f"job {job.id}: the action client is gone; cancelling")
+            job.warnings.append("the action client is gone")
+            self.jobs.cancel(job, "cancelled before it started: the action client is gone")
+        progress = job.progress
+        feedback = PlanDemonstration.Feedback(
+            job_id=job.id, state=job.state, queue_position=self.jobs.position(job),
+            iterations=progress.iterations if progress else 0, trees=progress.trees if progress else 0,
+            nodes=progress.nodes if progress else 0, elapsed=job.elapsed())
+        goal.handle.publish_feedback(feedback)
 
     # ------------------------------------------------------------------------------ worker side
     def _run_job(self, job: PlanJob) -> None:
@@ -403,7 +637,7 @@ class PlannerNode(Node):
         try:
             if job.frames is not None:
                 demonstration = frames_to_demonstration(
-                    job.frames, metadata={"source": self.config.demonstration_topic})
+                    job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
             job.outcome = plan(job.task, robot=job.robot, robot_pose_id=job.robot_pose_id,
                                demonstration=demonstration, planner=job.planner, seed=job.seed,
                                max_planning_time=job.max_planning_time, max_iterations=job.max_iterations,
@@ -420,13 +654,20 @@ class PlannerNode(Node):
         stamp = self.get_clock().now().to_msg()
         outcome = job.outcome
         if outcome is not None:
-            result = outcome_to_result(job.id, outcome, frame_id, stamp)
+            # Trajectory stamp zero: a controller starts it when it arrives (JointTrajectory convention).
+            result = outcome_to_result(job.id, outcome, frame_id)
+            warnings = list(outcome.warnings) + job.warnings
             if job.cancel.cancelled and not outcome.success:
                 result.message = "cancelled"
-            elif outcome.warnings:
-                result.message += "; warnings: " + "; ".join(outcome.warnings)
+                if "the action client is gone" in job.warnings:
+                    result.message += ": the action client is gone"
+            elif warnings:
+                result.message += "; warnings: " + "; ".join(warnings)
+            if self._tunable("trajectory_joints") == "arm":
+                _drop_finger_joints(result.trajectory, job.robot)
         else:
             result = failed_result(job.id, job.planner, job.error or "failed", job.elapsed(), frame_id)
+        result.demonstration = job.source
         job.result = result
         self._last_job = job
         self._result_pub.publish(result)
@@ -513,8 +754,9 @@ class PlannerNode(Node):
 USAGE = f"""usage: planner_node [--ros-args -p NAME:=VALUE ... -r __node:=NAME]
 
 Parameters:
-""" + "\n".join(f"  {name} (default {default!r}{', read-only' if ro else ''}): {desc}"
-                for name, (default, _, ro, desc) in PARAMETERS.items())
+""" + "\n".join(f"  {name} (default {s.default!r}{', read-only' if s.read_only else ''}"
+                f"{f', {s.range[0]}..{s.range[1]}' if s.range else ''}): {s.description}"
+                for name, s in PARAMETERS.items())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,7 @@ import pinocchio as pin
 import yaml
 
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
+from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -322,12 +323,12 @@ def bundled_task_names() -> list[str]:
 def resolve_task_path(name_or_path: str) -> Path:
     """A bundled task name (`shelf_2`) or a path to a YAML file."""
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
-        if not candidate.exists():
+    if candidate.suffix in (".yaml", ".yml") or path_exists(candidate):
+        if not path_exists(candidate):
             raise TaskError(f"task file {name_or_path} not found")
         return candidate
     bundled = TASKS_DIR / f"{name_or_path}.yaml"
-    if not bundled.exists():
+    if "/" in name_or_path or not path_exists(bundled):
         raise TaskError(f"unknown task {name_or_path!r} (bundled tasks: {', '.join(bundled_task_names())})")
     return bundled
 
@@ -335,7 +336,11 @@ def resolve_task_path(name_or_path: str) -> Path:
 def load_task(name_or_path: str | Path) -> Task:
     path = resolve_task_path(str(name_or_path))
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(read_regular_file("task", path, MAX_TASK_BYTES).decode("utf-8"))
+    except InputFileError as exc:
+        raise TaskError(str(exc)) from None
+    except UnicodeDecodeError as exc:
+        raise TaskError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except yaml.YAMLError as exc:
         raise TaskError(f"{path}: not valid YAML: {exc}") from None
     return task_from_dict(data, source=path.resolve())

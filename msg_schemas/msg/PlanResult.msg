@@ -7,6 +7,10 @@ uint64 job_id
 bool success
 string message
 
+# The demonstration planned from: "<n> frame(s) from <topic>", "bag <path>", "the task's bag
+# <path>" or "the placements of task <name> (no demonstration)"; empty when refused before.
+string demonstration
+
 # Which planner ran: demo_guided, keypoint or hpp.
 string planner
 
@@ -25,7 +29,8 @@ uint32 num_grasps
 # Number of trees the multi-tree planner grew.
 uint32 num_trees
 
-# The time-parameterized robot trajectory (arm and finger joints).
+# The time-parameterized robot trajectory: arm and finger joints, or the arm's only (the node's
+# trajectory_joints parameter). header.stamp is zero: the trajectory starts when it is received.
 trajectory_msgs/JointTrajectory trajectory
 
 # The trajectory cut into manipulation steps, in order.

@@ -38,6 +38,7 @@ def test_message_fields_and_types() -> None:
         "job_id": "uint64",
         "success": "boolean",
         "message": "string",
+        "demonstration": "string",
         "planner": "string",
         "iterations": "uint32",
         "planning_time": "double",

@@ -393,13 +393,23 @@ def test_refusals_and_bad_input_keep_the_node_serving(planner: NodeUnderTest, ta
     assert client.spin_until(lambda: planner.node.frame_counts["received"] == 6, TIMEOUT_S)
     assert planner.node.frame_counts["rejected"] == 5 and planner.node.buffered_frames() == 1
 
+    # Frames were refused since the last clear: the request fails with the reasons, rather than
+    # planning from the one good frame or from the task's bag.
+    response = client.plan(wait=True, timeout=10)
+    assert not response.accepted and "5 frame(s) on" in response.message, response.message
+    assert "unknown object id(s) 'mug'" in response.message and "NaN or infinite pose" in response.message
+    cleared = client.clear_demonstration()
+    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s) and 5 refusal(s)"
+    assert planner.node.buffered_frames() == 0
+
     # One frame is no demonstration: the job fails (the segmentation's ValueError), the node answers.
+    publisher.publish(good)
+    assert client.spin_until(lambda: planner.node.buffered_frames() == 1, TIMEOUT_S)
     response = client.plan(wait=True, timeout=10)
     assert response.accepted and "1 frame(s) from" in response.message
     assert not response.result.success and response.result.message
-    cleared = client.clear_demonstration()
-    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s)"
-    assert planner.node.buffered_frames() == 0
+    assert response.result.demonstration == f"1 frame(s) from {planner.topic}"
+    client.clear_demonstration()
     response = client.plan(wait=True, timeout=30)
     assert response.accepted and response.result.success, response.result.message
 
