@@ -6,15 +6,17 @@ import argparse
 import json
 import signal
 
+from demo_planner_ros.commands.arguments import check_planner_params, number
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
     parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
-    parser.add_argument("--robot-pose", type=int, default=0, help="index of the stored robot base pose")
+    parser.add_argument("--robot-pose", type=number(0, integer=True), default=0, help="index of the stored robot base pose")
     parser.add_argument("--planner", default="demo_guided", help="demo_guided | keypoint | hpp")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--max-time", type=float, default=60.0, help="time limit in seconds")
-    parser.add_argument("--max-iterations", type=int, default=0, help="0 = unlimited")
+    parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=1)
+    parser.add_argument("--max-time", type=number(0.0, open_lo=True), default=60.0, help="time limit in seconds (> 0)")
+    parser.add_argument("--max-iterations", type=number(0, integer=True), default=0, help="0 = unlimited")
     parser.add_argument("--demonstration", default=None, help="demonstration MCAP bag (default: the task's)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="planner parameter override, e.g. translation_noise=0.1 (repeatable)")
@@ -30,7 +32,7 @@ def parse_params(items: list[str]) -> dict[str, str]:
         if not sep:
             raise ValueError(f"--param {item!r}: expected NAME=VALUE")
         out[name.strip()] = value.strip()
-    return out
+    return check_planner_params(out)
 
 
 def trajectory_json(outcome) -> dict:

@@ -79,9 +79,6 @@ CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to 
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
 REFUSAL_REASONS_KEPT = 5      # distinct frame-refusal reasons quoted when a request fails for them
-# A node already on the graph shows up in a new participant's graph within this time: on this
-# machine (Fast DDS, loopback) in 0.05-0.3 s over 20 starts; the margin covers a loaded machine.
-NAME_CHECK_S = 1.0
 TRAJECTORY_JOINTS = ("all", "arm")
 
 _P = ParameterType
@@ -126,6 +123,12 @@ PARAMETERS: dict[str, ParameterSpec] = {
                                          (1, 1_000_000)),
     "queue_size": ParameterSpec(1, _P.PARAMETER_INTEGER, True,
                                 "Jobs allowed to wait while one plans; further requests are refused.", (0, 1000)),
+    # A node already running shows up in a new process's graph after 0.26-2.64 s on this machine
+    # (12 starts, Fast DDS on loopback; it re-announces every 3 s): the default waits one period more.
+    "name_check_time": ParameterSpec(3.5, _P.PARAMETER_DOUBLE, True,
+                                     "Seconds to look for another node of this name before serving (the "
+                                     "task loads meanwhile); one is found: the node refuses to start. 0 = no check.",
+                                     (0.0, 30.0)),
     "trajectory_joints": ParameterSpec("all", _P.PARAMETER_STRING, False,
                                        "Joints of the trajectories sent (~/trajectory and results): all = arm "
                                        "and fingers, arm = without the finger joints, for an arm controller."),
@@ -153,6 +156,7 @@ class NodeConfig:
     frame_id: str
     max_buffered_frames: int
     queue_size: int
+    name_check_time: float
     trajectory_joints: str
 
 
@@ -226,18 +230,18 @@ class PlannerNode(Node):
     when another node of the same name is running."""
 
     def __init__(self, node_name: str = NODE_NAME, **node_kwargs: Any):
+        self._created = time.monotonic()
         super().__init__(node_name, **node_kwargs)
         try:
-            self._refuse_duplicate_name()
             self._setup()
         except Exception:
             self.destroy_node()
             raise
 
-    def _refuse_duplicate_name(self) -> None:
+    def _refuse_duplicate_name(self, wait: float) -> None:
         """Two nodes of one name would both serve every request (both plan, both answer)."""
         me = (self.get_name(), self.get_namespace())
-        deadline = time.monotonic() + NAME_CHECK_S
+        deadline = self._created + wait
         while True:
             if self.get_node_names_and_namespaces().count(me) > 1:
                 raise StartupError(f"another node named {self.get_fully_qualified_name()} is already running; "
@@ -284,6 +288,7 @@ class PlannerNode(Node):
         self._path_markers_pub = self.create_publisher(MarkerArray, "~/path_markers", LATCHED_QOS)
         self.create_subscription(DemoFrame, cfg.demonstration_topic, self._on_frame, FRAME_QOS,
                                  callback_group=frames_group)
+        self._refuse_duplicate_name(cfg.name_check_time)    # before any service exists
         # The request history holds the queue, the waiting callers and a burst of REQUEST_BURST more.
         requests = service_qos(REQUEST_BURST + cfg.queue_size + self._max_waiters)
         self.create_service(PlanFromDemonstration, "~/plan", self._on_plan, qos_profile=requests,
