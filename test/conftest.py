@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 from collections.abc import Iterator
@@ -34,13 +35,8 @@ def next_domain_id() -> int:
     return DOMAIN_MIN + (start + next(_domain_counter)) % span
 
 
-@pytest.fixture
-def ros_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
-    """An initialised rclpy Context on a domain of its own; shut down after the test.
-
-    Create nodes and executors with `context=ros_domain`. ROS_DOMAIN_ID is also set in os.environ
-    for the duration of the test, so subprocesses started by the test join the same domain.
-    """
+@contextlib.contextmanager
+def _ros_context() -> Iterator["rclpy.context.Context"]:  # noqa: F821
     import rclpy
     from rclpy.context import Context
 
@@ -57,3 +53,21 @@ def ros_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
             os.environ.pop("ROS_DOMAIN_ID", None)
         else:
             os.environ["ROS_DOMAIN_ID"] = previous
+
+
+@pytest.fixture
+def ros_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
+    """An initialised rclpy Context on a domain of its own; shut down after the test.
+
+    Create nodes and executors with `context=ros_domain`. ROS_DOMAIN_ID is also set in os.environ
+    for the duration of the test, so subprocesses started by the test join the same domain.
+    """
+    with _ros_context() as context:
+        yield context
+
+
+@pytest.fixture(scope="module")
+def ros_module_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
+    """ros_domain for a whole test module, whose tests share one node (it starts once)."""
+    with _ros_context() as context:
+        yield context

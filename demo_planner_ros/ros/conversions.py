@@ -61,20 +61,24 @@ duration_to_seconds = time_to_seconds
 
 
 def frame_to_msg(frame: DemoFrameData) -> DemoFrame:
-    """DemoFrame of a ROS-free frame (bag_play); an absent confidence becomes the empty array."""
+    """DemoFrame of a ROS-free frame (bag_play); an absent confidence becomes the empty array.
+
+    A DemoFrame lists the objects seen: rows whose pose is NaN (the estimator lost the object, as in
+    6 of the 192 frames of bags/shelf_1.mcap) are left out, as the node refuses NaN poses."""
+    seen = np.all(np.isfinite(frame.poses), axis=1) if frame.poses.size else np.zeros(0, dtype=bool)
     msg = DemoFrame()
     msg.header.stamp = seconds_to_time(frame.stamp)
     msg.header.frame_id = frame.frame_id
-    msg.object_ids = list(frame.object_ids)
+    msg.object_ids = [oid for oid, s in zip(frame.object_ids, seen) if s]
     poses = []
-    for p in frame.poses.tolist():
+    for p in frame.poses[seen].tolist():
         pose = Pose()
         pose.position.x, pose.position.y, pose.position.z = p[0], p[1], p[2]
         pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = p[3], p[4], p[5], p[6]
         poses.append(pose)
     msg.poses = poses
-    msg.grasped = [bool(g) for g in frame.grasped]
-    msg.confidence = [] if frame.confidence is None else [float(c) for c in frame.confidence]
+    msg.grasped = [bool(g) for g in np.asarray(frame.grasped)[seen]]
+    msg.confidence = [] if frame.confidence is None else [float(c) for c in np.asarray(frame.confidence)[seen]]
     return msg
 
 

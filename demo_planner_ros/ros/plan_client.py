@@ -58,7 +58,7 @@ def request_from_yaml(text: str) -> PlanFromDemonstration.Request:
     return set_message_fields(PlanFromDemonstration.Request(), values or {}, "PlanFromDemonstration request")
 
 
-def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = True) -> str:
+def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = False) -> str:
     data = message_to_data(response)
     if brief:
         points = data["result"]["trajectory"]["points"]
@@ -75,7 +75,7 @@ class PlanClient:
     """Client of one planner node: ~/plan, ~/cancel, ~/clear_demonstration, and ~/status, ~/result."""
 
     def __init__(self, service: str = DEFAULT_SERVICE, context: Context | None = None,
-                 node_name: str | None = None):
+                 node_name: str | None = None, action: bool = True):
         self._own_context = context is None
         if context is None:
             context = Context()
@@ -88,7 +88,9 @@ class PlanClient:
         self.service = service
         # A burst of requests from this client gets a burst of answers: the default depth (10) loses them.
         self._plan = self.node.create_client(PlanFromDemonstration, service, qos_profile=service_qos())
-        self.action = ActionClient(self.node, PlanDemonstration, f"{base}/plan_demonstration")
+        # Without the action client (action=False) this client is no candidate owner of a goal, for
+        # the node's client-gone check.
+        self.action = ActionClient(self.node, PlanDemonstration, f"{base}/plan_demonstration") if action else None
         self._cancel = self.node.create_client(Trigger, f"{base}/cancel")
         self._clear = self.node.create_client(Trigger, f"{base}/clear_demonstration")
         self.statuses: list[dict[str, str]] = []
@@ -101,7 +103,8 @@ class PlanClient:
             self.statuses.append({kv.key: kv.value for kv in status.values})
 
     def close(self) -> None:
-        self.action.destroy()
+        if self.action is not None:
+            self.action.destroy()
         self.executor.shutdown()
         self.node.destroy_node()
         if self._own_context:
@@ -118,7 +121,8 @@ class PlanClient:
         """True once ~/plan (and its siblings, the action among them) are discovered, spinning meanwhile."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if all(c.service_is_ready() for c in (self._plan, self._cancel, self._clear)) and self.action.server_is_ready():
+            if (all(c.service_is_ready() for c in (self._plan, self._cancel, self._clear))
+                    and (self.action is None or self.action.server_is_ready())):
                 return True
             self.executor.spin_once(timeout_sec=0.05)
         return False

@@ -44,6 +44,16 @@ def test_frame_round_trip_keeps_everything() -> None:
     assert frame_from_msg(frame_to_msg(frame), stamp=3.0).stamp == 3.0
 
 
+def test_frame_to_msg_leaves_out_objects_not_seen() -> None:
+    # A NaN row is an object the estimator lost: the message lists the objects seen, so the node,
+    # which refuses NaN poses, takes replayed frames with dropouts.
+    frame = _frame(poses=[[np.nan] * 7, [0.1, 0.2, 0.9, 0, 0, 0, 1]])
+    msg = frame_to_msg(frame)
+    assert list(msg.object_ids) == ["sugar_box"] and list(msg.grasped) == [False]
+    assert list(msg.confidence) == [pytest.approx(0.25)]
+    check_frame(frame_from_msg(msg), ["cracker_box", "sugar_box"], "world")
+
+
 def test_length_mismatch_refused() -> None:
     msg = frame_to_msg(_frame())
     msg.grasped = [True]
