@@ -92,7 +92,9 @@ def test_run_service_sweeps_and_publishes_summary(ros_domain, tmp_path):
 def test_sweep_through_the_planner_node_service(ros_domain, tmp_path):
     planner_node = pytest.importorskip("demo_planner_ros.ros.planner_node")
     suffix = uuid.uuid4().hex[:8]
-    planner = planner_node.PlannerNode(f"planner_node_{suffix}", context=ros_domain)
+    # A unique name: no need to look for a twin on the graph first.
+    planner = planner_node.PlannerNode(f"planner_node_{suffix}", context=ros_domain,
+                                       parameter_overrides=[Parameter("name_check_time", value=0.0)])
     name = f"benchmark_node_{suffix}"
     out = tmp_path / "via_service"
     params = _sweep_params(out) + [Parameter("use_service", value=True),

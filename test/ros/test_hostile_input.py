@@ -314,23 +314,25 @@ def blocked_task(tmp_path_factory) -> str:
 def test_action_feedback_and_cancel_per_goal(served: Served, blocked_task: str) -> None:
     client = served.action_client()
     spin = served.client
-    feedback: dict[int, list] = {}
+    feedback: dict[bytes, list] = {}     # goal id -> its feedback messages
     try:
         handles = []
         for _ in range(2):
             sent = client.send_goal_async(PlanDemonstration.Goal(task=blocked_task, max_planning_time=30.0),
-                                          feedback_callback=lambda m: feedback.setdefault(m.feedback.job_id,
+                                          feedback_callback=lambda m: feedback.setdefault(bytes(m.goal_id.uuid),
                                                                                           []).append(m.feedback))
             assert _spin_until_done(spin, [sent], TIMEOUT_S) and sent.result().accepted
             handles.append(sent.result())
-        first_job = lambda: min(feedback) if feedback else None  # noqa: E731
 
         def planning() -> bool:
-            return len(feedback) == 2 and feedback[first_job()][-1].iterations > 0
+            states = sorted(f[-1].state for f in feedback.values())
+            return states == ["planning", "queued"] and max(f[-1].iterations for f in feedback.values()) > 0
         assert spin.spin_until(planning, 8.0), feedback
-        running, queued = feedback[first_job()][-1], feedback[max(feedback)][-1]
-        assert running.state == "planning" and running.elapsed > 0 and running.trees > 0
-        assert queued.state == "queued" and queued.queue_position == 1
+        # The goals' jobs start in the order their execute callbacks run, not always the order sent.
+        handles.sort(key=lambda h: feedback[bytes(h.goal_id.uuid)][-1].state != "planning")
+        running, queued = (feedback[bytes(h.goal_id.uuid)][-1] for h in handles)
+        assert running.elapsed > 0 and running.trees > 0 and running.queue_position == 0
+        assert queued.queue_position == 1 and queued.job_id != running.job_id
 
         # Cancel the queued goal: it ends, the running one goes on.
         results = [h.get_result_async() for h in handles]

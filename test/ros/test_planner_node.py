@@ -124,7 +124,9 @@ class NodeUnderTest:
         suffix = _suffix()
         self.name = f"planner_{suffix}"
         self.topic = f"/frames_{suffix}"
-        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic, **params}
+        # A unique name: no need to look for a twin on the graph first (test_hostile_input does that).
+        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic,
+                     "name_check_time": 0.0, **params}
         self.node = PlannerNode(self.name, context=context,
                                 parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         # Refusals and refused frames are logged as warnings on purpose; keep the test output short.
@@ -450,7 +452,8 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
 
 
 def _start_node(name: str, *params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}"]
+    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}",
+            "-p", "name_check_time:=0.0"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
