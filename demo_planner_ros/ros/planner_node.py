@@ -75,6 +75,9 @@ NODE_NAME = "planner_node"
 STATUS_PERIOD_S = 1.0
 FEEDBACK_PERIOD_S = 0.25      # action feedback, and how often a goal's client is looked for
 WARN_THROTTLE_S = 2.0
+# A goal's client subscribes to feedback before it sends the goal; its subscription is on the node's
+# graph within milliseconds on loopback. A goal with no feedback subscriber after this long has none.
+CLIENT_DISCOVERY_S = 2.0
 CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to stop before it answers
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
@@ -223,6 +226,8 @@ class _Goal:
     handle: Any
     job: PlanJob
     clients: set = field(default_factory=set)   # feedback subscription gids seen when it began
+    began: float = field(default_factory=time.monotonic)
+    cancel_accepted: bool = False     # its client asked to cancel it (not ~/cancel, not a client gone)
 
 
 class PlannerNode(Node):
@@ -490,8 +495,9 @@ class PlannerNode(Node):
         """Queue a job (its id set); QueueFull or RequestError when refused. Returns its position."""
         with self._lock:
             if job.wait and self._waiters >= self._max_waiters:
-                raise RequestError(f"{self._waiters} requests already wait for their result; "
-                                   "send this one with wait: false (or later)")
+                raise RequestError(f"{self._waiters} requests and goals already wait for their result "
+                                   f"(the most with queue_size {self.config.queue_size}); send a ~/plan "
+                                   "request with wait: false, or try again later")
             job.id = self.jobs.next_id()
             position = self.jobs.submit(job)
             if job.wait:
@@ -579,6 +585,7 @@ class PlannerNode(Node):
     def _on_goal_cancel(self, goal_handle: Any) -> CancelResponse:
         goal = self._goals.get(bytes(goal_handle.goal_id.uuid))
         if goal is not None:
+            goal.cancel_accepted = True
             self.jobs.cancel(goal.job)
         return CancelResponse.ACCEPT
 
@@ -609,6 +616,11 @@ class PlannerNode(Node):
         finally:
             self._goals.pop(key, None)
         result = self._result_of(job)
+        if goal.cancel_accepted and not result.success:
+            # The goal turns CANCELING once _on_goal_cancel has returned: its job may be done before that.
+            deadline = time.monotonic() + 1.0
+            while not goal_handle.is_cancel_requested and time.monotonic() < deadline:
+                time.sleep(0.001)
         if result.success:
             goal_handle.succeed()
         elif goal_handle.is_cancel_requested:
@@ -623,8 +635,11 @@ class PlannerNode(Node):
         present = self._feedback_clients()
         if not goal.clients:
             goal.clients = present       # the client's subscription had not been discovered yet
-        elif not goal.clients & present and not job.cancel.cancelled:
-            # Every feedback subscriber there was when the goal began is gone, the goal's client among them.
+        if goal.clients:
+            gone = not goal.clients & present   # every feedback subscriber of the goal's start has left
+        else:
+            gone = time.monotonic() - goal.began > CLIENT_DISCOVERY_S   # none ever seen
+        if gone and not job.cancel.cancelled:
             self.get_logger().warning(f"job {job.id}: the action client is gone; cancelling")
             job.warnings.append("the action client is gone")
             self.jobs.cancel(job, "cancelled before it started: the action client is gone")

@@ -281,34 +281,13 @@ def test_stamps_that_run_backwards_are_reported(served: Served) -> None:
 # The action
 
 
-# A pick from one side of the tunnel's invisible walls to the other through an opening too small
-# for the box: both ends reachable, the carry never is, so the search goes on until a cancel or
-# its time limit. Written out in full (as in test_planner_node) so that edits of tunnel.yaml cannot
-# make it solvable.
-_BOX_QUAT = [-0.001713807612, 0.005794301926, 0.707093872456, 0.707093872456]
-BLOCKED_TASK = {
-    "name": "blocked_tunnel", "description": "infeasible by construction (a long job)", "default_robot": "panda",
-    "furniture": [
-        {"id": "table", "type": "table", "pose": {"xyz": [0.0, 0.0, 0.75], "quat_xyzw": [0, 0, 0, 1]},
-         "params": {"desk_size": [0.8, 1.1, 0.75], "leg_display": True}},
-        {"id": "tunnel", "type": "tunnel", "pose": {"xyz": [0.0, 0.0, 0.75], "quat_xyzw": [0, 0, 0, 1]},
-         "params": {"lengths": [0.055, 0.02, 0.02], "tunnel_walls_thickness": 0.16,
-                    "collision_walls_thickness": 0.1}},
-    ],
-    "objects": [{"id": "sugar_box", "type": "YCBV_03", "placements": [
-        {"support": "table", "pose": {"xyz": [-0.22, 0.0, 0.841036823], "quat_xyzw": _BOX_QUAT}},
-        {"support": "table", "pose": {"xyz": [0.22, 0.0, 0.841036823], "quat_xyzw": _BOX_QUAT}}]}],
-    "sequence": ["sugar_box"],
-    "robots": {"panda": {"base_poses": [
-        {"xyz": [0.068480844, -0.446042657, 0.76778497], "quat_xyzw": [0.0, 0.0, 0.517273450361, 0.85582017828]}]}},
-}
+# The tunnel task with a pick through its invisible walls: a search that runs until it is cancelled.
+BLOCKED_TASK = Path(__file__).parent / "data" / "blocked_tunnel.yaml"
 
 
 @pytest.fixture(scope="module")
-def blocked_task(tmp_path_factory) -> str:
-    path = tmp_path_factory.mktemp("blocked") / "blocked.yaml"
-    path.write_text(yaml.safe_dump(BLOCKED_TASK))
-    return str(path)
+def blocked_task() -> str:
+    return str(BLOCKED_TASK)
 
 
 def test_action_feedback_and_cancel_per_goal(served: Served, blocked_task: str) -> None:
