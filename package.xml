@@ -19,6 +19,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>demo_planner_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
 
   <!-- Python libraries of the planning core (rosdep keys). -->
   <exec_depend>pinocchio</exec_depend>

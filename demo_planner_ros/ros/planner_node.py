@@ -28,6 +28,7 @@ executor's threads stopped.
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import math
 import signal
 import sys
@@ -200,7 +201,7 @@ def _bag_file(path: Path) -> Path:
         return path
     if not is_dir:
         return path
-    files = [f for f in path.glob("*.mcap")][:2]
+    files = list(itertools.islice(path.glob("*.mcap"), 2))   # a huge directory is not listed in full
     if len(files) != 1:
         raise InputFileError(f"demonstration: {path} is a directory, not a regular file "
                              f"(nor a rosbag2 folder with one .mcap file)")

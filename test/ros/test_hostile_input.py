@@ -17,7 +17,6 @@ import time
 import uuid
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 from action_msgs.msg import GoalStatus
