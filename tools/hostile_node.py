@@ -129,9 +129,14 @@ def main() -> int:
         other = DemoFrame(object_ids=["sugar_box"], poses=[Pose()], grasped=[False])
         nan = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
         nan.poses[0].position.x = float("nan")
-        for msg in (other, nan):
-            publisher.publish(msg)
-        settle_frames()
+        def rejected() -> int:
+            return int(client.statuses[-1].get("rejected_frames", 0)) if client.statuses else 0
+        before = rejected()
+        for _ in range(5):     # best effort: a sample sent before the reader matched is lost; resend
+            for msg in (other, nan):
+                publisher.publish(msg)
+            if client.spin_until(lambda: rejected() >= before + 2, 2.5):
+                break
         request("frames of another task + all-NaN frame, then ~/plan", clear=True, planner="keypoint")
 
         from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
