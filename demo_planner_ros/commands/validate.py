@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import argparse
 
+from demo_planner_ros.commands.arguments import number
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path_file", help="path JSON written by `demo-planner plan --save-path`")
     parser.add_argument("--task", default=None, help="task YAML to check against (default: the path's task)")
-    parser.add_argument("--resolution", type=float, default=None,
-                        help="rad per joint between checks (default: the planner's own, "
+    parser.add_argument("--resolution", type=number(0.0, open_lo=True), default=None,
+                        help="rad per joint between checks, > 0 (default: the planner's own, "
                              "ValidationParams.resolution in planning/validation.py)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from demo_planner_ros.input_files import MAX_BAG_BYTES, check_regular_file
     from demo_planner_ros.planning.path import ManipulationPath
     from demo_planner_ros.planning.validation import ValidationParams, validate_path
 
-    # A non-positive or NaN resolution is a ValueError: one clear line, exit 2.
+    check_regular_file("path_file", args.path_file, MAX_BAG_BYTES)   # path files are of a bag's order
+    # A NaN waypoint or a bad resolution is a ValueError from validation: one clear line, exit 2.
     params = ValidationParams() if args.resolution is None else ValidationParams(resolution=args.resolution)
     path = ManipulationPath.load(args.path_file)
     report = validate_path(path, params, task=args.task)

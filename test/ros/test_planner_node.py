@@ -122,7 +122,9 @@ class NodeUnderTest:
         suffix = _suffix()
         self.name = f"planner_{suffix}"
         self.topic = f"/frames_{suffix}"
-        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic, **params}
+        # A unique name: no need to look for a twin on the graph first (test_hostile_input does that).
+        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic,
+                     "name_check_time": 0.0, **params}
         self.node = PlannerNode(self.name, context=context,
                                 parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         # Refusals and refused frames are logged as warnings on purpose; keep the test output short.
@@ -391,13 +393,23 @@ def test_refusals_and_bad_input_keep_the_node_serving(planner: NodeUnderTest, ta
     assert client.spin_until(lambda: planner.node.frame_counts["received"] == 6, TIMEOUT_S)
     assert planner.node.frame_counts["rejected"] == 5 and planner.node.buffered_frames() == 1
 
+    # Frames were refused since the last clear: the request fails with the reasons, rather than
+    # planning from the one good frame or from the task's bag.
+    response = client.plan(wait=True, timeout=10)
+    assert not response.accepted and "5 frame(s) on" in response.message, response.message
+    assert "unknown object id(s) 'mug'" in response.message and "NaN or infinite pose" in response.message
+    cleared = client.clear_demonstration()
+    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s) and 5 refusal(s)"
+    assert planner.node.buffered_frames() == 0
+
     # One frame is no demonstration: the job fails (the segmentation's ValueError), the node answers.
+    publisher.publish(good)
+    assert client.spin_until(lambda: planner.node.buffered_frames() == 1, TIMEOUT_S)
     response = client.plan(wait=True, timeout=10)
     assert response.accepted and "1 frame(s) from" in response.message
     assert not response.result.success and response.result.message
-    cleared = client.clear_demonstration()
-    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s)"
-    assert planner.node.buffered_frames() == 0
+    assert response.result.demonstration == f"1 frame(s) from {planner.topic}"
+    client.clear_demonstration()
     response = client.plan(wait=True, timeout=30)
     assert response.accepted and response.result.success, response.result.message
 
@@ -434,7 +446,8 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
 
 
 def _start_node(name: str, *params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}"]
+    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}",
+            "-p", "name_check_time:=0.0"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
