@@ -145,8 +145,10 @@ def test_nan_waypoint_and_bad_resolution_are_clear_errors(planned, tmp_path, cap
     assert "waypoint 5: q has non-finite values (NaN or infinity)" in capsys.readouterr().out
     good = tmp_path / "good.json"
     planned.save(good)
-    assert cli_main(["validate", str(good), "--resolution", "0"]) == 2
-    assert "resolution must be a positive finite number" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:   # argparse refuses it, naming the flag
+        cli_main(["validate", str(good), "--resolution", "0"])
+    assert stop.value.code == 2
+    assert "argument --resolution: must be a finite number > 0, got 0" in capsys.readouterr().err
     with pytest.raises(ValueError, match="resolution"):
         ValidationParams(resolution=float("nan"))
 

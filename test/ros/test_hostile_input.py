@@ -473,7 +473,9 @@ def test_cli_validate_names_a_nan_waypoint(tmp_path: Path) -> None:
     data["waypoints"][2]["q"][0] = float("nan")
     path.write_text(json.dumps(data))
     done = _cli("validate", str(path))
-    assert done.returncode == 2 and "waypoint 2 has a NaN or infinite joint value" in done.stderr, done.stderr
+    # An invalid path, not a crash: exit 1, the problem names the waypoint.
+    assert done.returncode == 1 and "waypoint 2: q has non-finite values" in done.stdout, done.stdout
+    assert "Traceback" not in done.stderr
 
 
 def test_plan_client_prints_the_point_count_by_default(served: Served) -> None:
