@@ -118,9 +118,11 @@ def test_shipped_task_and_bag_segment_into_the_recordings_grasps(name: str) -> N
     problem = build_problem(scene, demo)
     assert problem.picks == EXPECTED[name][1]
     assert all(len(p) > 0 for p in problem.in_hand_poses)
-    drift = [w for w in problem.warnings if "kept, the task fixes the placements" in w]
-    if name in ("shelf_1", "shelf_2"):
-        assert drift, problem.warnings
+    drift = [w for w in problem.warnings if "while no grasp of it is detected" in w]
+    if name == "shelf_1":   # the mustard bottle ends 4 cm from where it began resting
+        assert any("mustard_bottle" in w and "kept, the task fixes the placements" in w for w in drift), drift
+    if name == "shelf_2":   # the cracker box wanders 3.5 cm and comes back
+        assert any("cracker_box" in w and "an estimator excursion" in w for w in drift), drift
     # Without the task's placements the same frames are refused, naming the drifting object.
     if name == "shelf_1":
         with pytest.raises(DemonstrationError, match=r"object 'mustard_bottle' moves 6\.0 cm"):
