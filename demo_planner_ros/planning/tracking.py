@@ -38,8 +38,9 @@ def track(q_from: np.ndarray, target: pin.SE3, ik: InverseKinematics, checker: S
     p = params or TrackingParams()
     start = ik.gripper_pose(q_from)
     twist = pin.log6(start.actInv(target)).vector
+    # Less a rounding margin: 0.1 m in 0.02 m steps came out as 5.000000000000004 steps (then 6).
     total = max(1, math.ceil(max(np.linalg.norm(twist[:3]) / p.translation_step,
-                                 np.linalg.norm(twist[3:]) / p.rotation_step)))
+                                 np.linalg.norm(twist[3:]) / p.rotation_step) - 1e-9))
     path: list[np.ndarray] = []
     q = q_from
     for i in range(1, min(total, p.max_steps) + 1):

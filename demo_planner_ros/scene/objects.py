@@ -296,13 +296,16 @@ def usable_handles(obj: ObjectType, gripper_clearance: float = GRIPPER_CLEARANCE
 
 
 def grasp_width(obj: ObjectType, handle: Handle | str) -> float:
-    """Width of the object between the fingers at `handle`: extent of the collision shapes along
-    the handle's z axis (the closing axis). For a tilted closing axis this is the full projected
-    width, which is at least the chord through the handle point, so fingers closed to it never
-    penetrate the object."""
+    """Finger opening (between the two fingers, which close symmetrically about the gripper frame)
+    at which neither finger enters the object held at `handle`: twice the larger distance from the
+    handle point to the collision shapes' extremes along the handle's z axis (the closing axis).
+    The object's full projected width when the handle is centred in it (02, 05, 12); the sugar
+    box's (03) handles sit up to 2.6 mm off its hull's centre along that axis."""
     h = obj.handle(handle) if isinstance(handle, str) else handle
-    lo, hi = _shapes_extent(obj.shapes, pin.SE3.Identity(), h.placement.rotation[:, 2])
-    return hi - lo
+    axis = h.placement.rotation[:, 2]
+    lo, hi = _shapes_extent(obj.shapes, pin.SE3.Identity(), axis)
+    centre = float(np.dot(h.placement.translation, axis))
+    return 2.0 * max(hi - centre, centre - lo)
 
 
 # ---------------------------------------------------------------------------------- resting faces

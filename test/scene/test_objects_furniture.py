@@ -13,6 +13,7 @@ from demo_planner_ros.scene.objects import (
     PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
     ordered_outward, placement_error, rest_pose_on_surface, resting_faces, snap_details,
     snap_to_surface, support_set, usable_handles)
+from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
 
 YCBV = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12")
@@ -111,6 +112,16 @@ def test_grasp_width():
     assert grasp_width(cracker, cracker.handle("handleZmxSp")) == pytest.approx(2 * 0.035865)
     assert grasp_width(object_type("YCBV_12"), "handleXpy") == pytest.approx(2 * 0.033856)
     assert grasp_width(object_type("CUBOID_0.05_0.1_0.2"), "handleXpz") == pytest.approx(0.2)
+    # A handle off the hull's centre along the closing axis: the fingers close symmetrically, so the
+    # opening is set by the far side; at half of it each finger just touches the hull's projection.
+    sugar = object_type("YCBV_03")
+    excess = []
+    for h in sugar.handles:
+        axis = h.placement.rotation[:, 2]
+        side = (convex_model(sugar.shapes[0].model).vertices - h.placement.translation) @ axis
+        assert grasp_width(sugar, h) / 2 == pytest.approx(max(side.max(), -side.min()), abs=1e-12)
+        excess.append(grasp_width(sugar, h) - (side.max() - side.min()))
+    assert min(excess) >= 0 and max(excess) > 0.004   # handleZmxSm sits 2.6 mm off centre
 
 
 @pytest.mark.parametrize("tid", ALL_IDS)
