@@ -4,7 +4,12 @@ meshes (data/gtamp/ycbv/meshes, millimetres) and measures them against the Frank
 Model: the convex hull of each mesh (qhull through scipy), in metres. A convex decomposition is
 the alternative where the hull would block a grasp the mesh allows; the table this prints shows
 that no handle is in that case (same verdict with mesh and hull on every handle), so the hull is
-used everywhere: one convex per object, the cheapest model GJK can check.
+used everywhere: one convex per object, the cheapest model GJK can check. Measured against it
+(not shipped): CoACD 1.0.14 (threshold 0.05, seed 0) cut the meshes into 2, 2, 3 and 3 parts in
+23-41 s each, blocked the same single handle (05/handleZmy), and its parts reach up to
+1.0-1.4 mm outside the mesh's own hull (its manifold preprocessing): the hand keeps less clearance
+than with the hull on 19 of the 23 free handles, more only on the bottles' X handles (05: 9.2 and
+8.7 mm against 6.5 and 5.8 mm).
 
 The grasp measurement: the gripper frame on the handle, fingers open (the robot spec's
 finger_open, 0.04), the hand and both finger geometries of the Panda model collided with the mesh
