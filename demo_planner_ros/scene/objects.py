@@ -45,6 +45,11 @@ SNAP_MAX_DISTANCE = 0.03
 SNAP_MAX_ANGLE = 0.5              # rad between the face normal and straight down
 SNAP_MAX_PENETRATION = 5e-4       # collision shapes may dip this far under the support plane
 CUBOID_HANDLE_INSET = 0.03
+# Gap per finger while holding. A Franka finger's inner face sits 0.13 mm inside its joint value,
+# so fingers at exactly half the width touched the cracker box (handleZmx, 0.06 mm into its hull and
+# 0.01 mm into the mesh); with 1 mm the hand clears hull and mesh by >= 0.94 mm on every usable
+# handle of 02, 03, 05 and 12 (gripper frame on the handle, Panda hand).
+HOLD_MARGIN = 0.001
 _EPS = 1e-9
 
 # --------------------------------------------------------------------------------- object data
@@ -297,15 +302,16 @@ def usable_handles(obj: ObjectType, gripper_clearance: float = GRIPPER_CLEARANCE
 
 def grasp_width(obj: ObjectType, handle: Handle | str) -> float:
     """Finger opening (between the two fingers, which close symmetrically about the gripper frame)
-    at which neither finger enters the object held at `handle`: twice the larger distance from the
-    handle point to the collision shapes' extremes along the handle's z axis (the closing axis).
-    The object's full projected width when the handle is centred in it (02, 05, 12); the sugar
-    box's (03) handles sit up to 2.6 mm off its hull's centre along that axis."""
+    for holding the object at `handle` without touching it: twice the larger distance from the
+    handle point to the collision shapes' extremes along the handle's z axis (the closing axis),
+    plus HOLD_MARGIN per finger. Without the margin that is the object's projected width when the
+    handle is centred in it (02, 05, 12); the sugar box's (03) handles sit up to 2.6 mm off its
+    hull's centre along that axis."""
     h = obj.handle(handle) if isinstance(handle, str) else handle
     axis = h.placement.rotation[:, 2]
     lo, hi = _shapes_extent(obj.shapes, pin.SE3.Identity(), axis)
     centre = float(np.dot(h.placement.translation, axis))
-    return 2.0 * max(hi - centre, centre - lo)
+    return 2.0 * (max(hi - centre, centre - lo) + HOLD_MARGIN)
 
 
 # ---------------------------------------------------------------------------------- resting faces

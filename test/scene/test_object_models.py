@@ -14,7 +14,7 @@ import pytest
 
 from demo_planner_ros.scene.collision import coal_geometry
 from demo_planner_ros.scene.object_models import ConvexMesh, convex_model, read_obj
-from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.objects import grasp_width, object_type
 from demo_planner_ros.scene.robots import load_robot
 from demo_planner_ros.scene.types import Shape
 
@@ -85,23 +85,31 @@ def test_coal_collides_the_model_not_a_box():
     assert not hits(corner)
 
 
-def test_hand_fits_every_handle_the_benchmark_mesh_leaves_free():
-    # Facts sheet 7.1: gripper frame on the handle, fingers at 0.04, the hand collides with the real
-    # mesh only on the mustard bottle's handleZmy (the palm hits it). The model keeps that verdict.
-    robot = load_robot("panda")
-    q = robot.start_configuration(fingers_open=True)
+def _hand_in_gripper_frame(robot, fingers: float):
+    q = robot.start_configuration()
+    q[list(robot.finger_q_indices)] = fingers
     data, gdata = robot.model.createData(), robot.collision_model.createData()
     pin.framesForwardKinematics(robot.model, data, q)
     pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata)
     gripper = data.oMf[robot.gripper_frame_id]
-    hand = [(robot.collision_model.geometryObjects[i].geometry, gripper.actInv(gdata.oMg[i]))
+    return [(robot.collision_model.geometryObjects[i].geometry, gripper.actInv(gdata.oMg[i]))
             for i in robot.hand_geometry_ids]
-    assert len(hand) == 3
+
+
+@pytest.mark.parametrize("holding", [False, True])
+def test_hand_fits_every_handle_the_benchmark_mesh_leaves_free(holding):
+    # Facts sheet 7.1: gripper frame on the handle, fingers at 0.04, the hand collides with the real
+    # mesh only on the mustard bottle's handleZmy (the palm hits it). The model keeps that verdict,
+    # and so do the fingers closed to hold the object (half the grasp width each).
+    robot = load_robot("panda")
     blocked = []
     for number in NUMBERS:
         obj = object_type(f"YCBV_{number}")
         geometry = coal_geometry(obj.shapes[0])
         for handle in obj.handles:
+            fingers = grasp_width(obj, handle) / 2 if holding else robot.spec.finger_open
+            hand = _hand_in_gripper_frame(robot, fingers)
+            assert len(hand) == 3
             if any(coal.collide(part, handle.placement * in_gripper, geometry, pin.SE3.Identity(),
                                 coal.CollisionRequest(), coal.CollisionResult()) for part, in_gripper in hand):
                 blocked.append(f"{number}/{handle.name}")

@@ -10,7 +10,7 @@ from demo_planner_ros.geometry import polygon_normal
 from demo_planner_ros.scene.furniture import (
     make_furniture, robot_base_box, shelf, table, tunnel)
 from demo_planner_ros.scene.objects import (
-    PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
+    HOLD_MARGIN, PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
     ordered_outward, placement_error, rest_pose_on_surface, resting_faces, snap_details,
     snap_to_surface, support_set, usable_handles)
 from demo_planner_ros.scene.object_models import convex_model
@@ -107,11 +107,13 @@ def test_cuboid_handles_follow_the_inset_rule():
 
 def test_grasp_width():
     cracker = object_type("YCBV_02")
-    # Mesh extents (facts 5.1: 0.03587 and 0.03386 rounded; the mesh says 0.035865, 0.033856).
-    assert grasp_width(cracker, "handleZpx") == pytest.approx(2 * 0.035865)
-    assert grasp_width(cracker, cracker.handle("handleZmxSp")) == pytest.approx(2 * 0.035865)
-    assert grasp_width(object_type("YCBV_12"), "handleXpy") == pytest.approx(2 * 0.033856)
-    assert grasp_width(object_type("CUBOID_0.05_0.1_0.2"), "handleXpz") == pytest.approx(0.2)
+    # Mesh extents (facts 5.1: 0.03587 and 0.03386 rounded; the mesh says 0.035865, 0.033856),
+    # and a margin for each finger.
+    margin = 2 * HOLD_MARGIN
+    assert grasp_width(cracker, "handleZpx") == pytest.approx(2 * 0.035865 + margin)
+    assert grasp_width(cracker, cracker.handle("handleZmxSp")) == pytest.approx(2 * 0.035865 + margin)
+    assert grasp_width(object_type("YCBV_12"), "handleXpy") == pytest.approx(2 * 0.033856 + margin)
+    assert grasp_width(object_type("CUBOID_0.05_0.1_0.2"), "handleXpz") == pytest.approx(0.2 + margin)
     # A handle off the hull's centre along the closing axis: the fingers close symmetrically, so the
     # opening is set by the far side; at half of it each finger just touches the hull's projection.
     sugar = object_type("YCBV_03")
@@ -119,8 +121,8 @@ def test_grasp_width():
     for h in sugar.handles:
         axis = h.placement.rotation[:, 2]
         side = (convex_model(sugar.shapes[0].model).vertices - h.placement.translation) @ axis
-        assert grasp_width(sugar, h) / 2 == pytest.approx(max(side.max(), -side.min()), abs=1e-12)
-        excess.append(grasp_width(sugar, h) - (side.max() - side.min()))
+        assert grasp_width(sugar, h) / 2 == pytest.approx(max(side.max(), -side.min()) + HOLD_MARGIN, abs=1e-12)
+        excess.append(grasp_width(sugar, h) - margin - (side.max() - side.min()))
     assert min(excess) >= 0 and max(excess) > 0.004   # handleZmxSm sits 2.6 mm off centre
 
 
