@@ -6,21 +6,25 @@ import argparse
 import json
 import signal
 
+from demo_planner_ros.commands.arguments import check_planner_params, number
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
     parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
-    parser.add_argument("--robot-pose", type=int, default=0, help="index of the stored robot base pose")
+    parser.add_argument("--robot-pose", type=number(0, integer=True), default=0, help="index of the stored robot base pose")
     parser.add_argument("--planner", default="demo_guided", help="demo_guided | keypoint | hpp")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--max-time", type=float, default=60.0, help="time limit in seconds")
-    parser.add_argument("--max-iterations", type=int, default=0, help="0 = unlimited")
+    parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=1)
+    parser.add_argument("--max-time", type=number(0.0, open_lo=True), default=60.0, help="time limit in seconds (> 0)")
+    parser.add_argument("--max-iterations", type=number(0, integer=True), default=0, help="0 = unlimited")
     parser.add_argument("--demonstration", default=None, help="demonstration MCAP bag (default: the task's)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="planner parameter override, e.g. translation_noise=0.1 (repeatable)")
     parser.add_argument("--json", action="store_true", help="print one JSON object (no path)")
     parser.add_argument("--save-path", default=None, help="write the full path as JSON to this file")
     parser.add_argument("--save-trajectory", default=None, help="write the timed trajectory as JSON")
+    parser.add_argument("--view", default=None, metavar="PLAN.html",
+                        help="write the solved path as a self-contained, animated 3-D page")
 
 
 def parse_params(items: list[str]) -> dict[str, str]:
@@ -30,7 +34,7 @@ def parse_params(items: list[str]) -> dict[str, str]:
         if not sep:
             raise ValueError(f"--param {item!r}: expected NAME=VALUE")
         out[name.strip()] = value.strip()
-    return out
+    return check_planner_params(out)
 
 
 def trajectory_json(outcome) -> dict:
@@ -80,4 +84,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(outcome.summary()))
     else:
         print_summary(outcome)
+    if args.view and outcome.path is not None:
+        from demo_planner_ros.commands.view import describe
+        from demo_planner_ros.visualization.plan_page import write_plan_page
+
+        demonstration = None
+        if args.demonstration:   # drawn too when named; the task's own bag is not
+            from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+
+            demonstration = read_demonstration_bag(args.demonstration).demonstration
+        info = write_plan_page(outcome.path, args.view, demonstration)
+        if not args.json:
+            print(describe(info))
     return 0 if outcome.success else 1

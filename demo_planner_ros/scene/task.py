@@ -33,6 +33,7 @@ import pinocchio as pin
 import yaml
 
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
+from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -106,6 +107,9 @@ class Task:
     # The carries go through passages only a straight slide between the two placements gets through
     # (the tunnel): a base pose qualifies only if the gripper can carry the object along that line.
     straight_carries: bool = False
+    # Overrides of demonstration.segmentation.SegmentationParams for this task's demonstrations, e.g.
+    # an imported benchmark recording whose hand contacts are curated (no debouncing).
+    segmentation: dict[str, float] = field(default_factory=dict)
 
     @property
     def object_ids(self) -> list[str]:
@@ -156,6 +160,8 @@ class Task:
             out["key_poses"] = self.key_poses
         if self.straight_carries:
             out["straight_carries"] = True
+        if self.segmentation:
+            out["segmentation"] = dict(self.segmentation)
         out["furniture"] = [
             {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
@@ -304,6 +310,11 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     if key_poses not in KEY_POSE_SOURCES:
         raise TaskError(f"key_poses: {key_poses!r} is not one of {', '.join(KEY_POSE_SOURCES)}")
 
+    segmentation = data.get("segmentation") or {}
+    if not isinstance(segmentation, dict):
+        raise TaskError(f"segmentation: expected a mapping of segmentation parameters, got {segmentation!r}")
+    segmentation_params(segmentation)  # refuses unknown names and bad values now, not at plan time
+
     demonstration = None
     if data.get("demonstration"):
         demonstration = Path(str(data["demonstration"]))
@@ -312,7 +323,24 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     return Task(name=name, description=description, furniture=furniture, objects=objects,
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
                 demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
-                key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)))
+                key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)),
+                segmentation=dict(segmentation))
+
+
+def segmentation_params(overrides: dict[str, Any]):
+    """SegmentationParams with a task's overrides (TaskError naming a bad one)."""
+    from dataclasses import fields
+
+    from demo_planner_ros.demonstration.segmentation import SegmentationParams
+
+    known = {f.name for f in fields(SegmentationParams)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TaskError(f"segmentation: unknown parameter(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    try:
+        return SegmentationParams(**overrides)
+    except (TypeError, ValueError) as exc:
+        raise TaskError(f"segmentation: {exc}") from None
 
 
 def bundled_task_names() -> list[str]:
@@ -322,12 +350,12 @@ def bundled_task_names() -> list[str]:
 def resolve_task_path(name_or_path: str) -> Path:
     """A bundled task name (`shelf_2`) or a path to a YAML file."""
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
-        if not candidate.exists():
+    if candidate.suffix in (".yaml", ".yml") or path_exists(candidate):
+        if not path_exists(candidate):
             raise TaskError(f"task file {name_or_path} not found")
         return candidate
     bundled = TASKS_DIR / f"{name_or_path}.yaml"
-    if not bundled.exists():
+    if "/" in name_or_path or not path_exists(bundled):
         raise TaskError(f"unknown task {name_or_path!r} (bundled tasks: {', '.join(bundled_task_names())})")
     return bundled
 
@@ -335,7 +363,11 @@ def resolve_task_path(name_or_path: str) -> Path:
 def load_task(name_or_path: str | Path) -> Task:
     path = resolve_task_path(str(name_or_path))
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(read_regular_file("task", path, MAX_TASK_BYTES).decode("utf-8"))
+    except InputFileError as exc:
+        raise TaskError(str(exc)) from None
+    except UnicodeDecodeError as exc:
+        raise TaskError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except yaml.YAMLError as exc:
         raise TaskError(f"{path}: not valid YAML: {exc}") from None
     return task_from_dict(data, source=path.resolve())

@@ -41,10 +41,8 @@ from demo_planner_ros.geometry import xyzquat_from_se3
 from demo_planner_ros.planning.termination import CancelToken
 from demo_planner_ros.ros.conversions import trajectory_positions
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
-from demo_planner_ros.ros.markers import key_object_poses
 from demo_planner_ros.ros.plan_client import PlanClient
 from demo_planner_ros.ros.planner_node import PlannerNode
-from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import TASKS_DIR, load_task
 
 TIMEOUT_S = 10.0
@@ -124,7 +122,9 @@ class NodeUnderTest:
         suffix = _suffix()
         self.name = f"planner_{suffix}"
         self.topic = f"/frames_{suffix}"
-        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic, **params}
+        # A unique name: no need to look for a twin on the graph first (test_hostile_input does that).
+        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic,
+                     "name_check_time": 0.0, **params}
         self.node = PlannerNode(self.name, context=context,
                                 parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         # Refusals and refused frames are logged as warnings on purpose; keep the test output short.
@@ -393,20 +393,31 @@ def test_refusals_and_bad_input_keep_the_node_serving(planner: NodeUnderTest, ta
     assert client.spin_until(lambda: planner.node.frame_counts["received"] == 6, TIMEOUT_S)
     assert planner.node.frame_counts["rejected"] == 5 and planner.node.buffered_frames() == 1
 
+    # Frames were refused since the last clear: the request fails with the reasons, rather than
+    # planning from the one good frame or from the task's bag.
+    response = client.plan(wait=True, timeout=10)
+    assert not response.accepted and "5 frame(s) on" in response.message, response.message
+    assert "unknown object id(s) 'mug'" in response.message and "NaN or infinite pose" in response.message
+    cleared = client.clear_demonstration()
+    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s) and 5 refusal(s)"
+    assert planner.node.buffered_frames() == 0
+
     # One frame is no demonstration: the job fails (the segmentation's ValueError), the node answers.
+    publisher.publish(good)
+    assert client.spin_until(lambda: planner.node.buffered_frames() == 1, TIMEOUT_S)
     response = client.plan(wait=True, timeout=10)
     assert response.accepted and "1 frame(s) from" in response.message
     assert not response.result.success and response.result.message
-    cleared = client.clear_demonstration()
-    assert cleared.success and cleared.message == "cleared 1 demonstration frame(s)"
-    assert planner.node.buffered_frames() == 0
+    assert response.result.demonstration == f"1 frame(s) from {planner.topic}"
+    client.clear_demonstration()
     response = client.plan(wait=True, timeout=30)
     assert response.accepted and response.result.success, response.result.message
 
 
 def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_path: Path) -> None:
-    # The demonstration puts the box 10 cm off the task's goal: a plan that releases it there was
-    # planned from the replayed frames, not from the task file or its bundled bag.
+    # The demonstration puts the box 10 cm off the task's goal. The task's goal is the truth a path is
+    # judged by, so the request fails naming the object and the distance: that answer came from the
+    # replayed frames (the task's bundled bag agrees with it), and nothing was substituted.
     shift = np.array([-0.10, 0.0, 0.0])
     demo = synthetic_demonstration(goal_shift=shift)
     bag = write_demonstration_bag(tmp_path / "shifted.mcap", demo, task="shelf_1")
@@ -422,17 +433,12 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
     assert _wait_for(lambda: planner.node.buffered_frames() == demo.num_frames, 5.0)
     assert planner.node.frame_counts["rejected"] == 0
 
-    scene = Scene(load_task("shelf_1"), "panda", 0)
-    task_goal = scene.stages[-1]["cracker_box"].pose.translation
     for planner_name in ("keypoint", "demo_guided"):
         response = planner.client.plan(planner=planner_name, seed=1, wait=True, timeout=60)
         assert response.accepted and f"{demo.num_frames} frame(s) from {planner.topic}" in response.message
         result = response.result
-        assert result.success, result.message
-        keys = key_object_poses(scene, trajectory_positions(result.trajectory), result.steps)
-        release = next(k for k in keys if k.action == "release").pose.translation
-        assert np.linalg.norm(release[:2] - (task_goal + shift)[:2]) < 0.02, (planner_name, release)
-        assert np.linalg.norm(release - task_goal) > 0.08
+        assert not result.success and len(result.trajectory.points) == 0
+        assert "goal placement of object cracker_box (stage 1): 100.0 mm" in result.message, result.message
 
 
 # --------------------------------------------------------------------------------------------
@@ -440,7 +446,8 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
 
 
 def _start_node(name: str, *params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}"]
+    args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}",
+            "-p", "name_check_time:=0.0"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
