@@ -117,13 +117,17 @@ class JobQueue:
         if running is not None:
             running.cancel.cancel()
         for job in dropped:
-            job.cancel.cancel()
-            job.error = message
-            try:
-                self._complete(job)
-            except Exception:  # noqa: BLE001 -- publishing failed; the waiter is released anyway
-                pass
+            self._finish_dropped(job, message)
         return running, dropped
+
+    def _finish_dropped(self, job: PlanJob, message: str) -> None:
+        """Finish a job taken off the queue before it ran: cancelled, its waiter released."""
+        job.cancel.cancel()
+        job.error = message
+        try:
+            self._complete(job)
+        except Exception:  # noqa: BLE001 -- publishing failed; the waiter is released anyway
+            pass
 
     def cancel(self, job: PlanJob, message: str = "cancelled before it started") -> str | None:
         """Cancel one job: "running" (it finishes on the worker), "dropped" (it was queued and is
@@ -136,12 +140,7 @@ class JobQueue:
                 queued = False
                 running = self._current is job
         if queued:
-            job.cancel.cancel()
-            job.error = message
-            try:
-                self._complete(job)
-            except Exception:  # noqa: BLE001 -- publishing failed; the waiter is released anyway
-                pass
+            self._finish_dropped(job, message)
             return "dropped"
         if running:
             job.cancel.cancel()
