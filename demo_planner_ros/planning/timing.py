@@ -75,15 +75,16 @@ def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: 
     vmax = np.maximum(robot.velocity_limits * p.velocity_scale, 1e-3)
     amax = np.maximum(np.asarray(robot.spec.acceleration_limits, dtype=float), 1e-3)
     jmax = amax * p.jerk_factor
-    open_width = robot.spec.finger_open
 
-    def finger_value(state_index: int) -> float:
-        state = graph.states[state_index]
+    def finger_values(waypoint: Waypoint) -> np.ndarray:
+        """Holding: the grasp width. Otherwise the path's own values, so that the trajectory starts
+        and ends where the path does (a task may start with the fingers closed)."""
+        state = graph.states[waypoint[1]]
         if not state.is_grasp:
-            return open_width
+            return waypoint[0][fingers]
         width = grasp_width(scene.object_types[state.grasp.object_id], state.grasp.handle)
         lo, hi = robot.spec.finger_range
-        return float(np.clip(width / 2.0, lo, hi))
+        return np.full(len(fingers), float(np.clip(width / 2.0, lo, hi)))
 
     points: list[TimedPoint] = []
     point_of_waypoint: list[int] = []
@@ -94,13 +95,13 @@ def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: 
         points.append(TimedPoint(time, np.array(q, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float)))
 
     q = waypoints[0][0].copy()
-    q[fingers] = finger_value(waypoints[0][1])
+    q[fingers] = finger_values(waypoints[0])
     add(t, q)
     point_of_waypoint.append(0)
     for prev, cur in zip(waypoints, waypoints[1:]):
         q0 = prev[0].copy()
         q1 = cur[0].copy()
-        f0, f1 = finger_value(prev[1]), finger_value(cur[1])
+        f0, f1 = finger_values(prev), finger_values(cur)
         if prev[1] != cur[1]:
             # Grasp or release: the arm stands still while the fingers move.
             steps_n = max(2, int(np.ceil(p.finger_motion_time / p.sample_period)))
@@ -111,7 +112,7 @@ def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: 
                 add(t + s * p.finger_motion_time, qf)
             t += p.finger_motion_time
         elif not np.allclose(q0, q1):
-            q0[fingers] = f1
+            q0[fingers] = f0
             q1[fingers] = f1
             traj = _segment(q0, q1, vmax, amax, jmax)
             n = max(1, int(np.ceil(traj.duration / p.sample_period)))

@@ -201,3 +201,21 @@ def test_waiter_path_with_objects_riding_on_the_moving_base_validates():
     riding = [k for k in moving if outcome.path.waypoints[k]["state"] == outcome.path.waypoints[k + 1]["state"]
               and not np.allclose(outcome.path.waypoints[k]["objects"], outcome.path.waypoints[k + 1]["objects"])]
     assert riding
+
+
+def test_real_recording_plans_and_its_trajectory_starts_and_ends_at_the_benchmark_start_q():
+    """gtamp_shelf_0 (a real recording) starts with the fingers closed, as the benchmark's robots do:
+    the validated path and the published trajectory both start and end there, and the fingers
+    hold the cracker box at its grasp width in between."""
+    outcome = plan("gtamp_shelf_0", "panda", 0, planner="demo_guided", seed=1, max_planning_time=60)
+    assert outcome.success, outcome.message
+    scene = Scene(load_task("gtamp_shelf_0"), "panda", 0)
+    start = scene.start_configuration()
+    assert np.all(start[list(scene.robot.finger_q_indices)] == 0.0)
+    points = outcome.trajectory.points
+    for point in (points[0], points[-1]):
+        assert np.allclose(point.positions, start, atol=1e-9)
+    fingers = list(scene.robot.finger_q_indices)
+    grasp = next(s for s in outcome.trajectory.steps if s.action == "transfer")
+    held = points[(grasp.first + grasp.last) // 2].positions[fingers]
+    assert 0.01 < held[0] < 0.04 and held[0] == held[1]
