@@ -79,10 +79,15 @@ class TransitionSampler:
         handle = grasp_state.grasp.handle
         scene = self.graph.scene
         frozen = None
+        if seed_q is not None:
+            # Every transition configuration has the fingers open; a seed may not (the start of a
+            # task whose robot starts with them closed, as the benchmark's do): IK keeps the seed's.
+            seed_q = seed_q.copy()
+            seed_q[list(scene.robot.finger_q_indices)] = scene.robot.spec.finger_open
         if self.placement(transition).on_robot:
             # The object rides on the mobile base's platform: park the base (seed's or a random
             # one) and solve for the arm only, so the handle's pose is known.
-            seed_q = (seed_q if seed_q is not None else scene.start_configuration()).copy()
+            seed_q = (seed_q if seed_q is not None else scene.robot.start_configuration()).copy()
             if rng.random() < 0.5:
                 base = scene.base_q_indices
                 seed_q[base] = rng.uniform(scene.robot.lower[base], scene.robot.upper[base])

@@ -219,3 +219,23 @@ def test_real_recording_plans_and_its_trajectory_starts_and_ends_at_the_benchmar
     grasp = next(s for s in outcome.trajectory.steps if s.action == "transfer")
     held = points[(grasp.first + grasp.last) // 2].positions[fingers]
     assert 0.01 < held[0] < 0.04 and held[0] == held[1]
+
+
+def test_transitions_open_the_fingers_of_a_seed_that_has_them_closed():
+    """The real recordings' robots start with the fingers closed; a transition seeded there (the
+    reachability check seeds with the start) must still grasp with them open. On gtamp_waiter_0
+    the platform release is always seeded: with the seed's closed fingers it never succeeded."""
+    from demo_planner_ros.planning.transitions import TransitionSampler
+
+    scene = Scene(load_task("gtamp_waiter_0"), "kmr_iiwa", 0)
+    graph = ConstraintGraph(scene, list(scene.task.sequence))
+    start = scene.start_configuration()
+    fingers = list(scene.robot.finger_q_indices)
+    assert np.all(start[fingers] == 0.0)
+    sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+    rng = np.random.default_rng(0)
+    releases = [t for t in graph.transitions if t.step == 0 and t.kind == "release"]
+    sample = next((s for _ in range(25) for t in releases if (s := sampler.sample(t, rng, seed_q=start))), None)
+    assert sample is not None
+    for q, _ in sample.waypoints:
+        assert np.all(q[fingers] == scene.robot.spec.finger_open)
