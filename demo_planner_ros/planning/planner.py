@@ -48,6 +48,11 @@ class PlannerParams:
     # The fine check of the returned path and its waypoint spacing are validation.DEFAULT_PARAMS.
     shortcut_attempts: int = 150
     reachability_attempts: int = 25           # samples per handle and pick end before a handle is given up
+    # A pick none of whose handles passed a round of reachability_attempts gets further rounds until
+    # this share of the time limit is spent (no further round without a time limit): a rare but
+    # feasible transition is not called infeasible. gtamp_waiter_0 seed 1 lost its platform release
+    # after one round; its seed 2 found one in it.
+    reachability_time_share: float = 0.25
     sample_period: float = 0.05               # s between trajectory points
     hpp_variant: str = "hpp"                  # HPP baseline: "hpp" or "hpp_shortcut" (random shortcut)
 
@@ -138,16 +143,23 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
 
 
 def _check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
-                        rng: np.random.Generator, attempts: int, termination: Termination) -> str | None:
+                        rng: np.random.Generator, attempts: int, termination: Termination,
+                        time_share: float = 0.0) -> str | None:
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
     Returns why the problem is infeasible (object and placement named), or None."""
     for j in range(graph.num_picks):
-        samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination)
-        for sample in samples:
-            rrt.add_transition_tree(sample)
-        if why is not None:
-            return why
+        rounds = 0
+        while True:
+            samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination)
+            for sample in samples:
+                rrt.add_transition_tree(sample)
+            rounds += 1
+            if why is None:
+                break
+            budget = time_share * termination.max_time
+            if not budget or termination.elapsed() >= budget:
+                return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"
     return None
 
 
@@ -201,7 +213,8 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
 
     infeasible = rrt.check_start_goal()
     if infeasible is None:
-        infeasible = _check_reachability(graph, transitions, rrt, rng, p.reachability_attempts, termination)
+        infeasible = _check_reachability(graph, transitions, rrt, rng, p.reachability_attempts, termination,
+                                         p.reachability_time_share)
     if infeasible is not None:
         result = None
         outcome.message = infeasible

@@ -239,3 +239,16 @@ def test_transitions_open_the_fingers_of_a_seed_that_has_them_closed():
     assert sample is not None
     for q, _ in sample.waypoints:
         assert np.all(q[fingers] == scene.robot.spec.finger_open)
+
+
+def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_is_called_infeasible():
+    """gtamp_shelf_2 from the benchmark's Panda pose 0: the standing mustard bottle's side handles
+    are out of reach. One round of attempts alone gives up at once; by default the check goes on for
+    a quarter of the time limit, then names the object, the placement and the rounds."""
+    once = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=4,
+                params={"reachability_time_share": 0.0})
+    assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
+    assert "rounds" not in once.message
+    retried = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=4)
+    assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
+    assert "rounds" in retried.message and retried.planning_time >= 1.0
