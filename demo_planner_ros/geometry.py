@@ -117,6 +117,13 @@ def pose_distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
     return float(np.linalg.norm(a.translation - b.translation)), rotation_angle(a.rotation, b.rotation)
 
 
+def se3_identity_error(expected: pin.SE3, actual: pin.SE3) -> float:
+    """The benchmark's SE3 `isIdentity` test as a number: the largest |entry| of the relative
+    translation and of (relative rotation - I); identity within precision p iff <= p."""
+    relative = expected.inverse() * actual
+    return float(max(np.max(np.abs(relative.translation)), np.max(np.abs(relative.rotation - np.eye(3)))))
+
+
 def perturb_pose(pose: pin.SE3, rng: np.random.Generator, translation_sigma: float,
                  rotation_sigma: float) -> pin.SE3:
     """Gaussian noise on SE(3): t += N(0, sigma_t^2 I), R = R exp(N(0, sigma_r^2 I))."""

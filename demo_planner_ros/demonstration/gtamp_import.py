@@ -47,7 +47,8 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import PoseError, pose_distance, se3_from_matrix, xyzquat_from_se3
+from demo_planner_ros.geometry import (PoseError, pose_distance, se3_from_matrix, se3_identity_error,
+                                       xyzquat_from_se3)
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 DEFAULT_FPS = 30.0
@@ -395,7 +396,7 @@ def _planar_motion(a: pin.SE3, b: pin.SE3) -> pin.SE3 | None:
 def same_pose(a: pin.SE3, b: pin.SE3, precision: float = SUBGOAL_PRECISION) -> bool:
     """The benchmark's test: a^-1 b is the identity up to `precision` (each translation component
     and each rotation-matrix entry)."""
-    return bool((a.inverse() * b).isIdentity(precision))
+    return se3_identity_error(a, b) <= precision
 
 
 def subgoal_breaks(subgoals: list[list[pin.SE3]], names: list[str], picks: list[int],

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat
+from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.objects import placement_error, support_set
@@ -84,13 +84,6 @@ def _state_parts(label: str, held: str | None) -> tuple[str | None, str | None]:
 
 def _log6_norm(a: pin.SE3, b: pin.SE3) -> float:
     return float(np.linalg.norm(pin.log6(a.inverse() * b).vector))
-
-
-def se3_identity_error(expected: pin.SE3, actual: pin.SE3) -> float:
-    """The benchmark's SE3 `isIdentity` test as a number: the largest |entry| of the relative
-    translation and of (relative rotation - I); identity within precision p iff <= p."""
-    relative = expected.inverse() * actual
-    return float(max(np.max(np.abs(relative.translation)), np.max(np.abs(relative.rotation - np.eye(3)))))
 
 
 def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[list[list[pin.SE3]] | None, str | None]:
