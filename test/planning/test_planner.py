@@ -245,10 +245,11 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     """gtamp_shelf_2 from the benchmark's Panda pose 0: the standing mustard bottle's side handles
     are out of reach. One round of attempts alone gives up at once; by default the check goes on for
     a quarter of the time limit, then names the object, the placement and the rounds."""
-    once = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=4,
+    once = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                 params={"reachability_time_share": 0.0})
     assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
     assert "rounds" not in once.message
-    retried = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=4)
+    # A 5 s budget: a round takes 0.5-1.5 s here, so a loaded machine still runs several.
+    retried = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20)
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
-    assert "rounds" in retried.message and retried.planning_time >= 1.0
+    assert "rounds" in retried.message and 5.0 <= retried.planning_time < 20.0
