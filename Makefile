@@ -101,7 +101,7 @@ bench-gtamp: setup
 	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
 		--tasks gtamp_waiter_0 --robots kmr_iiwa --planners demo_guided,keypoint --poses 0 --seeds 1-10 \
 		--max-time 300
-	"$(VENV)/bin/demo-planner" report "$(GTAMP_OUT)"
+	"$(VENV)/bin/demo-planner" report "$(GTAMP_OUT)" --no-views   # pages of 1.5-5 MB a cell stay out of docs/
 
 clean-build:
 	rm -rf "$(ROOT)/build" "$(STAMPS)/msgs"
