@@ -39,8 +39,9 @@ SETS = {
 
 
 # In shelf_2 the standing mustard bottle is held only by its side handles, from one side: in the box
-# of all 22 panda/ur5 poses 1 of 1500 iiwa candidates passed the check (measured), and 19 of the 22
-# fail it themselves (the side handles are out of reach from most).
+# of all 22 panda/ur5 poses 1 of 1500 iiwa candidates passed the check (measured while transition
+# seeds still kept the start's closed fingers), and 18 of the 22 fail it themselves (the side
+# handles are out of reach from most).
 IIWA_REGION_MARGIN = 0.1  # m
 
 
