@@ -26,10 +26,11 @@ import pinocchio as pin
 
 from demo_planner_ros.geometry import se3_from_xyzquat
 from demo_planner_ros.planning.path import ManipulationPath
+from demo_planner_ros.planning.timing import TimingParams
 from demo_planner_ros.scene.objects import grasp_width
 from demo_planner_ros.visualization.meshes import TriangleMesh, robot_visuals, shape_mesh
 
-FINGER_MOTION_S = 0.5         # as TimingParams.finger_motion_time
+FINGER_MOTION_S = TimingParams().finger_motion_time   # the trajectory's own grasp/release time
 MIN_SEGMENT_S = 0.01          # a zero-length motion still gets a keyframe of its own
 TRAIL_POINTS = 400            # demonstration trajectories are thinned to this many points per object
 # Keyframes dropped while the viewer's interpolation stays this close (invisible at any zoom that
