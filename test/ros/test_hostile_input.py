@@ -205,14 +205,23 @@ def test_a_frame_flood_is_bounded_and_the_node_keeps_serving(ros_domain) -> None
         assert under.client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
         frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
         frame.header.frame_id = "world"
-        for i in range(3000):                      # as fast as Python publishes: a bounded flood
-            frame.header.stamp.sec, frame.header.stamp.nanosec = divmod(i * 10_000_000, 1_000_000_000)
-            publisher.publish(frame)
+        # Bursts as fast as Python publishes, until the node has taken in twice its bound. Best-effort
+        # DDS drops part of a burst on a loaded machine (CI once received 171 of 3000), so the count of
+        # bursts is not fixed; the bound must hold however many arrive.
+        sent = 0
+        deadline = time.monotonic() + TIMEOUT_S
+        while under.node.frame_counts["received"] <= 400 and time.monotonic() < deadline:
+            for _ in range(500):
+                frame.header.stamp.sec, frame.header.stamp.nanosec = divmod(sent * 10_000_000, 1_000_000_000)
+                publisher.publish(frame)
+                sent += 1
+            time.sleep(0.05)
         response = under.client.plan(planner="keypoint", task="shelf_1", demonstration=str(SHELF_BAG),
                                      wait=True, timeout=30)
         assert response.accepted and response.result.success, response.message
         counts = under.node.frame_counts
-        assert under.node.buffered_frames() <= 200 and counts["received"] > 200
+        assert counts["received"] > 400, (counts, sent)
+        assert under.node.buffered_frames() <= 200
         assert counts["dropped"] == counts["received"] - under.node.buffered_frames()
     finally:
         under.close()
