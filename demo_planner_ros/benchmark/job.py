@@ -17,7 +17,7 @@ import sys
 import time
 from typing import Any
 
-from demo_planner_ros.benchmark.records import STATUS_ERROR, RunSpec, failure_record, make_record
+from demo_planner_ros.benchmark.records import STATUS_ERROR, RunSpec, failure_record, make_record, split_variant
 
 RESULT_PREFIX = "RESULT "
 TEST_HOOKS_ENV = "DEMO_PLANNER_BENCH_TEST_HOOKS"
@@ -45,7 +45,7 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
     start = time.perf_counter()
     try:
         outcome = plan(spec.task, robot=spec.robot, robot_pose_id=spec.robot_pose_id, demonstration=None,
-                       planner=spec.planner, seed=spec.seed, max_planning_time=spec.max_time,
+                       planner=split_variant(spec.planner)[0], seed=spec.seed, max_planning_time=spec.max_time,
                        params=spec.params or None)
     except (ValueError, ImportError) as exc:   # bad input, or a planner whose backend is not installed
         return failure_record(spec, STATUS_ERROR, f"error: {exc}", time.perf_counter() - start)

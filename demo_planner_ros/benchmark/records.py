@@ -53,6 +53,16 @@ class RunSpec:
         return f"{self.task}/{self.robot}/pose {self.robot_pose_id}/seed {self.seed}/{self.planner}"
 
 
+VARIANT_SEPARATOR = "@"
+
+
+def split_variant(planner: str) -> tuple[str, str | None]:
+    """"demo_guided@linked" -> ("demo_guided", "linked"): a planner run with a named parameter set
+    (`--variant`), side by side with the plain planner in one sweep."""
+    base, sep, variant = planner.partition(VARIANT_SEPARATOR)
+    return base, (variant if sep else None)
+
+
 def run_key(d: dict[str, Any]) -> tuple:
     """Identity of a run for --resume: task, robot, pose, seed, planner; planner parameters join the
     key only when set (a noise sweep runs the same seed under several parameter sets)."""

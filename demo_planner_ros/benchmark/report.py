@@ -23,7 +23,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from demo_planner_ros.benchmark.records import read_results
+from demo_planner_ros.benchmark.records import read_results, split_variant
 
 PLANNER_ORDER = ("demo_guided", "keypoint", "hpp")
 PLANNER_COLORS = {"demo_guided": "#1f77b4", "keypoint": "#ff7f0e", "hpp": "#2ca02c"}
@@ -557,10 +557,13 @@ def planner_table(records: list[dict[str, Any]], a: str = "demo_guided", b: str 
                      *(fmt(100 * share[k], 0, "%") if k in share else "-" for k in ("collision", "ik", "other"))])
     ratio_rows = []
     for (task, robot, planner), s in stats.items():
-        other = stats.get((task, robot, b))
-        if planner != a or other is None:
+        base, variant = split_variant(planner)
+        # A planner against the other one; a variant against its plain planner, in the same run.
+        against = base if variant is not None else (b if planner == a else None)
+        other = stats.get((task, robot, against)) if against else None
+        if other is None:
             continue
-        ratio_rows.append([task, robot, f"{a}/{b}", fmt(ratio(s.median_iterations, other.median_iterations)),
+        ratio_rows.append([task, robot, f"{planner}/{against}", fmt(ratio(s.median_iterations, other.median_iterations)),
                            fmt(ratio(s.median_time, other.median_time)),
                            fmt(ratio(s.success_rate, other.success_rate))])
     ratios = text_table(["task", "robot", "ratio", "med iter", "med time", "success"], ratio_rows) \

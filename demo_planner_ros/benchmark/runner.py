@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from demo_planner_ros.benchmark.records import (RESULTS_FILE, ResultsWriter, RunSpec, done_keys,
-                                                read_results)
+from demo_planner_ros.benchmark.records import (RESULTS_FILE, VARIANT_SEPARATOR, ResultsWriter, RunSpec, done_keys,
+                                                read_results, split_variant)
 
 SWEEP_FILE = "sweep.json"
 DEFAULT_TASKS = ("shelf_1", "shelf_2", "shelf_3", "tunnel", "waiter")
@@ -62,11 +62,22 @@ class SweepConfig:
     # planner -> the seeds it runs (within `seeds`); planners not named run every seed. The thesis's
     # protocol gives each planner its own number of seeds (demo_guided 10, keypoint 3, hpp 1).
     planner_seeds: dict[str, list[int]] = field(default_factory=dict)
+    # name -> planner parameters of the variant; "demo_guided@name" runs demo_guided with them.
+    variants: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @classmethod
     def parse(cls, tasks: str, robots: str, planners: str, poses: str, seeds: str, max_time: float,
               grace: float = 20.0, params: dict[str, Any] | None = None,
-              planner_seeds: Iterable[str] = ()) -> "SweepConfig":
+              planner_seeds: Iterable[str] = (), variants: Iterable[str] = ()) -> "SweepConfig":
+        from demo_planner_ros.commands.plan import parse_params
+
+        named = {}
+        for text in variants:
+            name, sep, values = text.partition(":")
+            if not sep or not name.strip() or VARIANT_SEPARATOR in name:
+                raise ValueError(f"--variant: expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. "
+                                 f"linked:seed_noise=0.1), got {text!r}")
+            named[name.strip()] = parse_params([v for v in values.split(",") if v.strip()])
         limits = {}
         for text in planner_seeds:
             planner, sep, ids = text.partition("=")
@@ -74,7 +85,7 @@ class SweepConfig:
                 raise ValueError(f"--planner-seeds: expected PLANNER=SEEDS (e.g. keypoint=1-3), got {text!r}")
             limits[planner.strip()] = parse_int_set(ids)
         return cls(parse_list(tasks), parse_list(robots), parse_list(planners), parse_int_set(poses),
-                   parse_int_set(seeds), float(max_time), float(grace), dict(params or {}), limits)
+                   parse_int_set(seeds), float(max_time), float(grace), dict(params or {}), limits, named)
 
 
 def _known_planners() -> tuple[str, ...]:
@@ -115,8 +126,12 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
     notes = notes if notes is not None else []
     known = _known_planners()
     for planner in list(config.planners) + list(config.planner_seeds):
-        if planner not in known:
-            raise ValueError(f"unknown planner {planner!r} (planners: {', '.join(known)})")
+        base, variant = split_variant(planner)
+        if base not in known:
+            raise ValueError(f"unknown planner {base!r} (planners: {', '.join(known)})")
+        if variant is not None and variant not in config.variants:
+            raise ValueError(f"planner {planner!r}: no --variant named {variant!r} "
+                             f"(variants: {', '.join(config.variants) or 'none'})")
     specs_by_name = {r: robot_spec(r) for r in config.robots}
     if config.max_time <= 0:
         raise ValueError(f"--max-time must be positive, got {config.max_time}")
@@ -134,10 +149,11 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
             notes.append(f"task {name}: {exc}: skipped")
             continue
         task_planners = list(planners)
-        if "demo_guided" in task_planners and (task.demonstration is None or not task.demonstration.exists()):
+        if task.demonstration is None or not task.demonstration.exists():
             where = task.demonstration if task.demonstration is not None else "none set"
-            notes.append(f"task {task.name}: no demonstration bag ({where}): planner demo_guided skipped")
-            task_planners.remove("demo_guided")
+            for planner in [p for p in task_planners if split_variant(p)[0] == "demo_guided"]:
+                notes.append(f"task {task.name}: no demonstration bag ({where}): planner {planner} skipped")
+                task_planners.remove(planner)
         if not task_planners:
             continue
         for robot in config.robots:
@@ -166,8 +182,9 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
                 for planner in task_planners:
                     if planner in config.planner_seeds and seed not in config.planner_seeds[planner]:
                         continue
-                    runs.append(RunSpec(task, robot, pose, seed, planner, config.max_time,
-                                        dict(config.params), config.grace))
+                    variant = split_variant(planner)[1]
+                    params = {**config.params, **(config.variants[variant] if variant else {})}
+                    runs.append(RunSpec(task, robot, pose, seed, planner, config.max_time, params, config.grace))
     return runs
 
 

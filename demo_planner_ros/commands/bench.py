@@ -21,6 +21,9 @@ def add_sweep_arguments(parser, *, tasks: str, robots: str, planners: str | None
         parser.add_argument("--planner-seeds", action="append", default=[], metavar="PLANNER=SEEDS",
                             help="the seeds one planner runs, within --seeds, e.g. keypoint=1-3 (repeatable; "
                                  "default: every planner runs every seed)")
+        parser.add_argument("--variant", action="append", default=[], metavar="NAME:PARAM=VALUE[,...]",
+                            help="a named parameter set: --planners demo_guided,demo_guided@NAME runs both side "
+                                 "by side (repeatable)")
     parser.add_argument("--poses", default=poses, help=f"robot base pose ids, e.g. 0-9 or 0,2,5 (default {poses})")
     parser.add_argument("--seeds", default=seeds, help=f"seeds, e.g. 1-10 (default {seeds})")
     parser.add_argument("--max-time", type=float, default=max_time,
@@ -103,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.commands.plan import parse_params
 
     config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                               args.grace, parse_params(args.param), args.planner_seeds)
+                               args.grace, parse_params(args.param), args.planner_seeds,
+                               args.variant)
     result, _notes = execute_sweep(config, args, args.out)
     if result is None:
         return 0

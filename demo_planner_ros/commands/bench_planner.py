@@ -29,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
     interrupted = False
     if not args.table_only:
         config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                                   args.grace, parse_params(args.param), args.planner_seeds)
+                                   args.grace, parse_params(args.param), args.planner_seeds,
+                               args.variant)
         result, _ = execute_sweep(config, args, args.out)
         if result is None:
             return 0

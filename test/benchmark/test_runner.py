@@ -114,3 +114,17 @@ def test_dask_executor_matches_local(tiny_sweep, tmp_path):
     for seed in (1, 2):
         assert {k: remote[seed][k] for k in COMPARED} == {k: local[seed][k] for k in COMPARED}
 
+
+
+def test_a_variant_runs_its_planner_with_its_parameters_beside_the_plain_one():
+    config = SweepConfig.parse("shelf_1", "panda", "keypoint,keypoint@coarse", "0", "1", 5.0,
+                               params={"shortcut_attempts": 10}, variants=["coarse:resolution=0.02,extend_step=0.3"])
+    specs = expand(config)
+    assert [s.planner for s in specs] == ["keypoint", "keypoint@coarse"]
+    assert specs[0].params == {"shortcut_attempts": 10}
+    assert specs[1].params == {"shortcut_attempts": 10, "resolution": "0.02", "extend_step": "0.3"}  # as --param
+    assert specs[0].key != specs[1].key                  # --resume tells them apart
+    with pytest.raises(ValueError, match="no --variant named 'fine'"):
+        expand(SweepConfig.parse("shelf_1", "panda", "keypoint@fine", "0", "1", 5.0))
+    with pytest.raises(ValueError, match="expected NAME:PARAM=VALUE"):
+        SweepConfig.parse("shelf_1", "panda", "keypoint", "0", "1", 5.0, variants=["resolution=0.02"])
