@@ -111,6 +111,10 @@ class Forest:
     def root(self, node: int) -> int:
         return int(self._tree_root[self._node_tree_array[node]])
 
+    def roots_of(self, nodes: np.ndarray) -> np.ndarray:
+        """Tree of each node (vectorized `root`)."""
+        return self._tree_root[self._node_tree_array[nodes]]
+
     def same_tree(self, a: int, b: int) -> bool:
         return self.root(a) == self.root(b)
 

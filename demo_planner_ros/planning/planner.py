@@ -44,6 +44,9 @@ class PlannerParams:
     single_tree_state_weight: float = 0.1
     eta_sample_tree: float = 0.1             # 0.1 beat 0.2 and 0.35 on shelf_2/3 (demo_guided, panda)
     extend_step: float = 0.6
+    seed_ik_from_start: float = 0.5           # transition IK seeds, see RrtParams
+    seed_ik_from_nodes: float = 0.0
+    seed_noise: float = 0.0
     resolution: float = 0.01                  # rad per joint, planning collision checks
     # The fine check of the returned path and its waypoint spacing are validation.DEFAULT_PARAMS.
     shortcut_attempts: int = 150
@@ -207,14 +210,17 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
     transitions = TransitionSampler(graph, ik, TransitionParams(resolution=p.resolution))
     rrt = MultiTreeRRT(graph, sampler, transitions, rng, RrtParams(
         eta_sample_tree=p.eta_sample_tree, extend_step=p.extend_step, resolution=p.resolution,
-        follow_probability=p.follow_probability, single_tree_state_weight=p.single_tree_state_weight),
-        tracking_ik=sampler.ik if planner == "demo_guided" else None)
+        follow_probability=p.follow_probability, single_tree_state_weight=p.single_tree_state_weight,
+        seed_ik_from_start=p.seed_ik_from_start, seed_ik_from_nodes=p.seed_ik_from_nodes,
+        seed_noise=p.seed_noise),
+        tracking_ik=InverseKinematics(robot, sampler.ik.params) if planner == "demo_guided" else None)
     outcome = PlanOutcome(False, "", planner, warnings=list(problem.warnings))
 
     infeasible = rrt.check_start_goal()
     if infeasible is None:
         infeasible = _check_reachability(graph, transitions, rrt, rng, p.reachability_attempts, termination,
                                          p.reachability_time_share)
+    reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None
         outcome.message = infeasible
@@ -248,9 +254,16 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
         validation_s = termination.elapsed() - started
     outcome.planning_time = termination.elapsed()
     collision_s = sum(c.seconds for c in scene.state_checkers())
-    outcome.profile = {"collision_s": collision_s, "ik_s": ik.stats.seconds,
-                       "other_s": max(0.0, outcome.planning_time - collision_s - ik.stats.seconds - validation_s),
-                       "ik_calls": float(ik.stats.calls), "transition_samples": float(transitions.attempts),
+    # IK time by what asked for it: the reachability check's and the search's transition samples,
+    # demo_guided's targets in grasp states, and its tracking of the demonstrated motion.
+    ik_split = {"ik_reachability_s": reachability_ik_s, "ik_transition_s": ik.stats.seconds - reachability_ik_s,
+                "ik_guided_s": sampler.ik.stats.seconds if planner == "demo_guided" else 0.0,
+                "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0}
+    ik_s = sum(ik_split.values())
+    ik_calls = ik.stats.calls + sum(x.stats.calls for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x)
+    outcome.profile = {"collision_s": collision_s, "ik_s": ik_s,
+                       "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s),
+                       "ik_calls": float(ik_calls), **ik_split, "transition_samples": float(transitions.attempts),
                        "transition_successes": float(transitions.successes), "validation_s": validation_s}
     return outcome
 

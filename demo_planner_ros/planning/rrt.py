@@ -33,6 +33,15 @@ class RrtParams:
     resolution: float = 0.01         # rad (m) per joint between collision-checked configurations
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
+    # Probability that transition IK starts at the node nearest the handle (gripper position) among
+    # the nodes, in the transition's two states, of the trees holding the start or the goal: the root
+    # then lies on the IK branch of a tree it has to join (taken before seed_ik_from_start; the rest
+    # start at random). Nodes of other trees would not do: on a redundant arm they are the roots of
+    # earlier samples on other branches, near the handle in space and far from everything in joints.
+    seed_ik_from_nodes: float = 0.0
+    # rad, sigma of Gaussian noise on every joint of a transition IK seed (start or node): the same
+    # seed always descends to the same root, a duplicate of an earlier tree.
+    seed_noise: float = 0.0
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
     follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
@@ -74,7 +83,7 @@ class MultiTreeRRT:
         self.rng = rng
         self.params = params or RrtParams()
         self._follow_target = getattr(sampler, "follow_target", None) if tracking_ik is not None else None
-        self._tracking_ik = tracking_ik
+        self.tracking_ik = tracking_ik
         scene = graph.scene
         self.q_start = scene.start_configuration()
         self.forest = Forest(scene.robot.model.nq, len(graph.states))
@@ -150,10 +159,40 @@ class MultiTreeRRT:
         weights = np.array([(stats[k][0] + 1.0) / (stats[k][1] + 2.0) for k in range(len(self.graph.transitions))])
         return self.graph.transitions[int(self.rng.choice(len(weights), p=weights / weights.sum()))]
 
+    def _transition_seed(self, transition) -> np.ndarray | None:
+        """Where transition IK starts: a node near the handle, the start configuration, or random."""
+        p = self.params
+        draw = self.rng.random()
+        seed = None
+        if draw < p.seed_ik_from_nodes:
+            seed = self._anchored_seed(transition)
+        if seed is None and draw < p.seed_ik_from_nodes + p.seed_ik_from_start:
+            seed = self.q_start
+        if seed is None or p.seed_noise == 0.0:
+            return seed
+        robot = self.graph.scene.robot
+        return np.clip(seed + self.rng.normal(0.0, p.seed_noise, seed.shape), robot.lower, robot.upper)
+
+    def _anchored_seed(self, transition) -> np.ndarray | None:
+        """The node of the start's or the goal's tree, in either state of the transition, whose
+        gripper is nearest the transition's handle; None while those trees have no node there."""
+        anchors = np.array([self.forest.root(self._start), self.forest.root(self._goal)])
+        handle = self.transitions.contact_pose(transition, self.q_start).translation
+        best, best_distance = None, np.inf
+        for state in (transition.placement, transition.grasp):
+            nodes = self._gripper_positions[state.index]
+            if nodes.count == 0:
+                continue
+            ids = nodes.ids[:nodes.count]
+            ranking = np.where(np.isin(self.forest.roots_of(ids), anchors), nodes.ranking(handle), np.inf)
+            k = int(np.argmin(ranking))
+            if ranking[k] < best_distance:      # same target: rankings of both states compare
+                best, best_distance = int(ids[k]), ranking[k]
+        return None if best is None else self.forest.q[best]
+
     def _sample_transition(self) -> bool:
         transition = self._pick_transition()
-        seed = self.q_start if self.rng.random() < self.params.seed_ik_from_start else None
-        sample = self.transitions.sample(transition, self.rng, seed_q=seed)
+        sample = self.transitions.sample(transition, self.rng, seed_q=self._transition_seed(transition))
         if sample is None:
             return False
         self.add_transition_tree(sample)
@@ -178,7 +217,7 @@ class MultiTreeRRT:
         target = self._follow_target(state, self.graph.scene.held_object_pose(q, handle), self.rng)
         if target is None:
             return
-        path = track(q, target * handle.placement, self._tracking_ik, self.graph.checker(state), self.rng,
+        path = track(q, target * handle.placement, self.tracking_ik, self.graph.checker(state), self.rng,
                      self.params.resolution, self.params.tracking)
         for q_next in path:
             new = self._add(q_next, state.index, self.forest.root(node))

@@ -67,7 +67,6 @@ class DemonstrationGuidedSampler:
             max_iterations=self.params.ik_iterations,
             translation_tolerance=self.params.ik_translation_tolerance,
             rotation_tolerance=self.params.ik_rotation_tolerance))
-        self.ik.stats = ik.stats           # one IK account for the planner's profile
         self.in_hand_poses = [np.asarray(p, dtype=float) for p in in_hand_poses]
         # Object travel along each demonstrated carry, from its first in-hand pose.
         self._arc_length = [np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))]

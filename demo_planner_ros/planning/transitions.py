@@ -65,6 +65,10 @@ class TransitionSampler:
     def object_pose(self, transition: Transition, q: np.ndarray | None = None) -> pin.SE3:
         return self.graph.scene.object_pose(self.placement(transition), q)
 
+    def contact_pose(self, transition: Transition, q: np.ndarray | None = None) -> pin.SE3:
+        """Gripper pose on the transition's handle, the object at its resting placement."""
+        return self.object_pose(transition, q) * transition.grasp.grasp.handle.placement
+
     def sample(self, transition: Transition, rng: np.random.Generator,
                seed_q: np.ndarray | None = None) -> TransitionSample | None:
         self.attempts += 1
@@ -92,7 +96,7 @@ class TransitionSampler:
                 base = scene.base_q_indices
                 seed_q[base] = rng.uniform(scene.robot.lower[base], scene.robot.upper[base])
             frozen = scene.base_q_indices
-        contact = self.object_pose(transition, seed_q) * handle.placement
+        contact = self.contact_pose(transition, seed_q)
         pregrasp = contact * pin.SE3(np.eye(3), np.array([-(handle.clearance + p.approach_margin), 0.0, 0.0]))
 
         q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,

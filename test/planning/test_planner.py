@@ -253,3 +253,33 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     retried = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20)
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
     assert "rounds" in retried.message and 5.0 <= retried.planning_time < 20.0
+
+
+def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nearer_strays():
+    """seed_ik_from_nodes: transition IK starts from the trees it has to join. A tree rooted on an
+    earlier sample lies nearer the handle, but on a redundant arm it may be on another IK branch."""
+    from demo_planner_ros.planning.rrt import MultiTreeRRT, RrtParams
+    from demo_planner_ros.planning.transitions import TransitionSampler
+
+    scene = Scene(load_task("shelf_1"), "iiwa", 0)
+    graph = ConstraintGraph(scene, list(scene.task.sequence))
+    robot = scene.robot
+    transitions = TransitionSampler(graph, InverseKinematics(robot))
+    uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices})
+    rng = np.random.default_rng(3)
+    rrt = MultiTreeRRT(graph, uniform, transitions, rng, RrtParams(seed_ik_from_nodes=1.0, seed_ik_from_start=0.0))
+    assert rrt.check_start_goal() is None
+    grasp = next(t for t in graph.transitions if t.kind == "grasp" and t.step == 0)
+    stray = next(s for _ in range(50) if (s := transitions.sample(grasp, rng)) is not None)
+    # The stray tree is not linked to the start's: its pre-grasp is nearer the handle than the start.
+    stray_tree = rrt.forest.new_tree()
+    q_stray = stray.placement_end[0]
+    rrt._add(q_stray, grasp.placement.index, stray_tree)
+    handle = transitions.contact_pose(grasp).translation
+    assert (np.linalg.norm(transitions.ik.gripper_pose(q_stray).translation - handle)
+            < np.linalg.norm(transitions.ik.gripper_pose(rrt.q_start).translation - handle))
+    assert rrt.seed_for(grasp.placement, transitions.contact_pose(grasp)) is not rrt.q_start
+    assert np.array_equal(rrt._transition_seed(grasp), rrt.q_start)
+    # Once the stray tree joins the start's, its node is the nearest anchored one.
+    rrt.forest.connect(rrt._start, rrt.forest.num_nodes - 1)
+    assert np.array_equal(rrt._transition_seed(grasp), q_stray)
