@@ -47,6 +47,7 @@ class PlannerParams:
     seed_ik_from_start: float = 0.5           # transition IK seeds, see RrtParams
     seed_ik_from_nodes: float = 0.0
     seed_noise: float = 0.0
+    start_branch: float = 0.0                 # see RrtParams
     resolution: float = 0.01                  # rad per joint, planning collision checks
     # The fine check of the returned path and its waypoint spacing are validation.DEFAULT_PARAMS.
     shortcut_attempts: int = 150
@@ -108,7 +109,8 @@ def _stage_name(graph: ConstraintGraph, stage: int) -> str:
 
 def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
                           rng: np.random.Generator, attempts_per_end: int, seed_q: np.ndarray,
-                          termination: Termination | None = None) -> tuple[list, str | None]:
+                          termination: Termination | None = None,
+                          branch_of: np.ndarray | None = None) -> tuple[list, str | None]:
     """Samples of pick j's grasp and release through one handle that allows both.
 
     A pick keeps its handle from grasp to release, so a handle whose grasp works but whose release
@@ -122,7 +124,8 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
             for k in range(attempts_per_end):
                 if termination is not None and termination.reason(0) is not None:
                     return found, None
-                sample = transitions.sample(transition, rng, seed_q=seed_q if k % 2 == 0 else None)
+                sample = transitions.sample(transition, rng, seed_q=seed_q if k % 2 == 0 else None,
+                                            branch_of=branch_of)
                 if sample is not None:
                     ends[kind] = sample
                     found.append(sample)
@@ -154,7 +157,10 @@ def _check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, 
     for j in range(graph.num_picks):
         rounds = 0
         while True:
-            samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination)
+            # The samples root trees: on the start's IK branch when the search keeps to it.
+            branch = rrt.q_start if rrt.params.start_branch == 1.0 else None
+            samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination,
+                                                 branch)
             for sample in samples:
                 rrt.add_transition_tree(sample)
             rounds += 1
@@ -212,7 +218,7 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
         eta_sample_tree=p.eta_sample_tree, extend_step=p.extend_step, resolution=p.resolution,
         follow_probability=p.follow_probability, single_tree_state_weight=p.single_tree_state_weight,
         seed_ik_from_start=p.seed_ik_from_start, seed_ik_from_nodes=p.seed_ik_from_nodes,
-        seed_noise=p.seed_noise),
+        seed_noise=p.seed_noise, start_branch=p.start_branch),
         tracking_ik=InverseKinematics(robot, sampler.ik.params) if planner == "demo_guided" else None)
     outcome = PlanOutcome(False, "", planner, warnings=list(problem.warnings))
 

@@ -42,6 +42,9 @@ class RrtParams:
     # rad, sigma of Gaussian noise on every joint of a transition IK seed (start or node): the same
     # seed always descends to the same root, a duplicate of an earlier tree.
     seed_noise: float = 0.0
+    # Probability that a transition's random IK seeds keep the start configuration's signs on the
+    # robot's branch joints (RobotSpec.branch_joints): its root lies on the start's IK branch.
+    start_branch: float = 0.0
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
     follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
@@ -192,7 +195,9 @@ class MultiTreeRRT:
 
     def _sample_transition(self) -> bool:
         transition = self._pick_transition()
-        sample = self.transitions.sample(transition, self.rng, seed_q=self._transition_seed(transition))
+        seed = self._transition_seed(transition)
+        branch = self.q_start if self.params.start_branch and self.rng.random() < self.params.start_branch else None
+        sample = self.transitions.sample(transition, self.rng, seed_q=seed, branch_of=branch)
         if sample is None:
             return False
         self.add_transition_tree(sample)

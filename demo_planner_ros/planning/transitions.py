@@ -69,8 +69,10 @@ class TransitionSampler:
         """Gripper pose on the transition's handle, the object at its resting placement."""
         return self.object_pose(transition, q) * transition.grasp.grasp.handle.placement
 
-    def sample(self, transition: Transition, rng: np.random.Generator,
-               seed_q: np.ndarray | None = None) -> TransitionSample | None:
+    def sample(self, transition: Transition, rng: np.random.Generator, seed_q: np.ndarray | None = None,
+               branch_of: np.ndarray | None = None) -> TransitionSample | None:
+        """A transition sample, or None. IK starts at `seed_q` (when given), then at random seeds,
+        on `branch_of`'s IK branch when given (`InverseKinematics.solve`)."""
         self.attempts += 1
         record = self.stats[self._index[id(transition)]]
         record[1] += 1
@@ -101,7 +103,7 @@ class TransitionSampler:
 
         q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,
                                   accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q),
-                                  frozen=frozen)
+                                  frozen=frozen, branch_of=branch_of)
         if q_contact is None:
             return None
         q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,

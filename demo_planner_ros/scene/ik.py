@@ -63,6 +63,7 @@ class InverseKinematics:
         mask = np.ones(model.nv, dtype=bool)
         mask[list(self.robot.finger_q_indices)] = False
         self._active = np.flatnonzero(mask)
+        self._branch = np.array(self.robot.spec.branch_joints, dtype=int)
 
     def _descend(self, q: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
         model, data, p = self._model, self._data, self.params
@@ -96,12 +97,14 @@ class InverseKinematics:
 
     def solve(self, target: pin.SE3, rng: np.random.Generator, seed_q: np.ndarray | None = None,
               restarts: int = 8, accept: Callable[[np.ndarray], bool] | None = None,
-              frozen: np.ndarray | None = None) -> np.ndarray | None:
+              frozen: np.ndarray | None = None, branch_of: np.ndarray | None = None) -> np.ndarray | None:
         """A configuration with the gripper frame at `target` (world), within joint limits, or None.
 
         Tries `seed_q` first, then `restarts` random seeds. `accept` (e.g. a collision check) can
         reject a converged solution, which counts as a failed attempt. `frozen` q indices keep the
-        seed's values (a mobile base parked where an object rides on its platform)."""
+        seed's values (a mobile base parked where an object rides on its platform). With `branch_of`,
+        the random seeds take its signs on the robot's branch joints (`RobotSpec.branch_joints`), so
+        that the descents start on its IK branch."""
         start = time.perf_counter()
         self.stats.calls += 1
         template = seed_q if seed_q is not None else self.robot.start_configuration()
@@ -113,6 +116,9 @@ class InverseKinematics:
                 else:
                     q0 = template.copy()
                     q0[active] = rng.uniform(self._lower[active], self._upper[active])
+                    if branch_of is not None and len(self._branch):
+                        q0[self._branch] = np.clip(np.copysign(q0[self._branch], branch_of[self._branch]),
+                                                   self._lower[self._branch], self._upper[self._branch])
                 q, ok = self._descend(q0, target, active)
                 if ok and (accept is None or accept(q)):
                     self.stats.successes += 1

@@ -67,6 +67,10 @@ class RobotSpec:
     gripper_link: str = "panda_hand"
     gripper_clearance: float = 0.08
     reach: float = 0.8                   # benchmark's reach_m (base placement heuristics)
+    # q indices whose signs select an IK branch: the iiwa's shoulder, elbow and wrist (joints 2, 4,
+    # 6), which its +-120 deg limits let take either sign; the Panda's limits keep joint 4 negative
+    # and joint 6 almost always positive, so it has fewer branches to land on.
+    branch_joints: tuple[int, ...] = ()
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -118,6 +122,7 @@ _SPECS = {
             gripper_placement=_gripper(0.12),
             acceleration_limits=_frozen([*_IIWA_ACC, *_FINGER_ACC]),
             footprint_size=(0.2, 0.2), footprint_offset=(0.0, 0.05),
+            branch_joints=(1, 3, 5),
         ),
         RobotSpec(
             name="kmr_iiwa", mobile=True,
@@ -127,6 +132,7 @@ _SPECS = {
             gripper_placement=_gripper(0.12),
             # The omniMove platform weighs ~0.4 t: gentle base accelerations.
             acceleration_limits=_frozen([0.5, 0.5, 0.5, *_IIWA_ACC, *_FINGER_ACC]),
+            branch_joints=(4, 6, 8),
             platform_link="kmr_link",
             platform_surface=ContactSurface("kmr_surface", (_frozen(
                 [[-0.48, -0.28, 0.7], [0.16, -0.28, 0.7], [0.16, 0.28, 0.7], [-0.48, 0.28, 0.7]]),)),

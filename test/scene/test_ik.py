@@ -1,0 +1,31 @@
+"""Inverse kinematics: the random restarts of a redundant arm, on a chosen IK branch or not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.robots import load_robot
+
+
+def _branch_share(ik: InverseKinematics, reference: np.ndarray, targets: list[pin.SE3], rng, **kwargs) -> float:
+    """Share of the solutions (random seeds only) whose signs on the branch joints are the reference's."""
+    joints = list(ik.robot.spec.branch_joints)
+    solutions = [q for target in targets if (q := ik.solve(target, rng, restarts=3, **kwargs)) is not None]
+    assert len(solutions) >= 0.8 * len(targets)
+    return float(np.mean([np.all(np.sign(q[joints]) == np.sign(reference[joints])) for q in solutions]))
+
+
+def test_iiwa_restarts_keep_the_branch_they_are_given():
+    robot = load_robot("iiwa")
+    ik = InverseKinematics(robot)
+    start = robot.start_configuration()
+    rng = np.random.default_rng(7)
+    # Gripper poses of random configurations near the start: every one is reachable.
+    targets = [ik.gripper_pose(np.clip(start + rng.normal(0, 0.4, start.shape), robot.lower, robot.upper))
+               for _ in range(30)]
+    kept = _branch_share(ik, start, targets, np.random.default_rng(1), branch_of=start)
+    free = _branch_share(ik, start, targets, np.random.default_rng(1))
+    # Three sign joints: a free restart lands on the start's branch about one time in eight.
+    assert kept >= 0.75 and free <= 0.25, (kept, free)   # measured: 0.81 and 0.08
