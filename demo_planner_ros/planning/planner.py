@@ -57,6 +57,7 @@ class PlannerParams:
     # feasible transition is not called infeasible. gtamp_waiter_0 seed 1 lost its platform release
     # after one round; its seed 2 found one in it.
     reachability_time_share: float = 0.25
+    reachability_order: str = "handle_by_handle"   # or "handles_in_turn": see find_pick_transitions
     sample_period: float = 0.05               # s between trajectory points
     hpp_variant: str = "hpp"                  # HPP baseline: "hpp" or "hpp_shortcut" (random shortcut)
 
@@ -107,34 +108,66 @@ def _stage_name(graph: ConstraintGraph, stage: int) -> str:
     return f"intermediate placement (stage {stage})"
 
 
+REACHABILITY_ORDERS = ("handle_by_handle", "handles_in_turn")
+
+
 def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
                           rng: np.random.Generator, attempts_per_end: int, seed_q: np.ndarray,
-                          termination: Termination | None = None,
-                          branch_of: np.ndarray | None = None) -> tuple[list, str | None]:
+                          termination: Termination | None = None, branch_of: np.ndarray | None = None,
+                          order: str = "handle_by_handle") -> tuple[list, str | None]:
     """Samples of pick j's grasp and release through one handle that allows both.
 
     A pick keeps its handle from grasp to release, so a handle whose grasp works but whose release
-    does not is of no use. Returns (samples found, None) or (samples, why no handle works)."""
+    does not is of no use. Returns (samples found, None) or (samples, why no handle works).
+
+    Every handle gets `attempts_per_end` samples per end before it is given up. `order`:
+    "handle_by_handle" spends them on one handle after the other, seeding every other attempt at
+    `seed_q`; "handles_in_turn" gives each handle one attempt per round, seeding only a handle end's
+    first attempt (IK from the same seed descends the same way every time), so that a working
+    handle is found before the others have used their budget."""
+    if order not in REACHABILITY_ORDERS:
+        raise ValueError(f"unknown reachability order {order!r} (orders: {', '.join(REACHABILITY_ORDERS)})")
     found = []
     tried = {"grasp": 0, "release": 0}
-    for state in rng.permutation(np.array(graph.grasps[j], dtype=object)):
-        ends = {}
-        for kind in ("grasp", "release"):
-            transition = next(t for t in graph.transitions if t.grasp == state and t.kind == kind)
-            for k in range(attempts_per_end):
+    handles = list(rng.permutation(np.array(graph.grasps[j], dtype=object)))
+    end_of = {(t.grasp, t.kind): t for t in graph.transitions if t.grasp in handles}
+    if order == "handles_in_turn":
+        pending = {state: ["grasp", 0] for state in handles}       # state -> [end it needs, attempts]
+        while pending:
+            for state in list(pending):
                 if termination is not None and termination.reason(0) is not None:
                     return found, None
-                sample = transitions.sample(transition, rng, seed_q=seed_q if k % 2 == 0 else None,
+                kind, attempts = pending[state]
+                sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if attempts == 0 else None,
                                             branch_of=branch_of)
                 if sample is not None:
-                    ends[kind] = sample
                     found.append(sample)
+                    tried[kind] += 1
+                    if kind == "release":
+                        return found, None
+                    pending[state] = ["release", 0]
+                elif attempts + 1 >= attempts_per_end:
+                    del pending[state]
+                else:
+                    pending[state][1] = attempts + 1
+    else:
+        for state in handles:
+            ends = {}
+            for kind in ("grasp", "release"):
+                for k in range(attempts_per_end):
+                    if termination is not None and termination.reason(0) is not None:
+                        return found, None
+                    sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if k % 2 == 0 else None,
+                                                branch_of=branch_of)
+                    if sample is not None:
+                        ends[kind] = sample
+                        found.append(sample)
+                        break
+                tried[kind] += kind in ends
+                if kind not in ends:
                     break
-            tried[kind] += kind in ends
-            if kind not in ends:
-                break
-        if len(ends) == 2:
-            return found, None
+            if len(ends) == 2:
+                return found, None
     object_id = graph.picked_object(j)
     n = len(graph.grasps[j])
     if tried["grasp"] == 0:
@@ -150,7 +183,7 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
 
 def _check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
                         rng: np.random.Generator, attempts: int, termination: Termination,
-                        time_share: float = 0.0) -> str | None:
+                        time_share: float = 0.0, order: str = "handle_by_handle") -> str | None:
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
     Returns why the problem is infeasible (object and placement named), or None."""
@@ -160,7 +193,7 @@ def _check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, 
             # The samples root trees: on the start's IK branch when the search keeps to it.
             branch = rrt.q_start if rrt.params.start_branch == 1.0 else None
             samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination,
-                                                 branch)
+                                                 branch, order)
             for sample in samples:
                 rrt.add_transition_tree(sample)
             rounds += 1
@@ -225,7 +258,7 @@ def plan_problem(problem: DemonstrationProblem, planner: str, seed: int, termina
     infeasible = rrt.check_start_goal()
     if infeasible is None:
         infeasible = _check_reachability(graph, transitions, rrt, rng, p.reachability_attempts, termination,
-                                         p.reachability_time_share)
+                                         p.reachability_time_share, p.reachability_order)
     reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None

@@ -283,3 +283,29 @@ def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nea
     # Once the stray tree joins the start's, its node is the nearest anchored one.
     rrt.forest.connect(rrt._start, rrt.forest.num_nodes - 1)
     assert np.array_equal(rrt._transition_seed(grasp), q_stray)
+
+
+def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
+    """reachability_order: on shelf_2 (Panda) some handles of each object cannot be grasped or
+    released at all; handle_by_handle spends all their attempts before trying the next handle."""
+    from demo_planner_ros.planning.planner import find_pick_transitions
+    from demo_planner_ros.planning.transitions import TransitionSampler
+
+    scene = Scene(load_task("shelf_2"), "panda", 0)
+    graph = ConstraintGraph(scene, list(scene.task.sequence))
+    counts = {}
+    for order in ("handle_by_handle", "handles_in_turn"):
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+        for j in range(graph.num_picks):
+            samples, why = find_pick_transitions(graph, sampler, j, np.random.default_rng(1), 25,
+                                                 scene.start_configuration(), order=order)
+            assert why is None, (order, why)
+            # The last sample is the release through a handle whose grasp was sampled too.
+            release = samples[-1].transition
+            assert release.kind == "release" and release.step == j
+            assert any(s.transition.kind == "grasp" and s.transition.grasp == release.grasp for s in samples)
+        counts[order] = sampler.attempts
+    assert counts["handles_in_turn"] * 2 <= counts["handle_by_handle"], counts
+    with pytest.raises(ValueError, match="unknown reachability order"):
+        find_pick_transitions(graph, TransitionSampler(graph, InverseKinematics(scene.robot)), 0,
+                              np.random.default_rng(1), 1, scene.start_configuration(), order="random")
