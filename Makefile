@@ -2,6 +2,7 @@
 # reruns only when the files it was made from change (a no-op run takes well under a second).
 #   make setup            venv + pinned requirements + demo_planner_msgs + editable install
 #   make test             setup, then pytest (PYTEST_ARGS="-k foo" to narrow)
+#   make lint             ruff over the package, tests and tools (rules in pyproject.toml)
 #   make demo             setup, then `demo-planner demo`
 #   make bench-collision  setup, then `demo-planner bench-collision`
 #   make bench-gtamp      setup, then the thesis's protocol on the real recordings (resumable), report
@@ -31,7 +32,7 @@ INTERFACES := msg_schemas/CMakeLists.txt msg_schemas/package.xml \
 # The ROS wheels install a ROS prefix (share/, lib/, include/) into the venv itself.
 ROS_ENV := PATH="$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(VENV)" AMENT_PREFIX_PATH="$(VENV)"
 
-.PHONY: setup test demo bench-collision bench-gtamp msgs clean-build
+.PHONY: setup test lint demo bench-collision bench-gtamp msgs clean-build
 
 setup: $(STAMPS)/requirements $(STAMPS)/msgs $(STAMPS)/editable
 
@@ -69,7 +70,7 @@ msgs: $(STAMPS)/msgs
 # index by hand, with symlinks to the work tree (as `colcon build --symlink-install` would): with
 # AMENT_PREFIX_PATH=<venv>, get_package_share_directory('demo_planner_ros') finds config/ and bags/.
 SHARE := $(VENV)/share/demo_planner_ros
-$(STAMPS)/editable: setup.py setup.cfg package.xml resource/demo_planner_ros Makefile $(STAMPS)/requirements
+$(STAMPS)/editable: setup.py setup.cfg pyproject.toml package.xml resource/demo_planner_ros Makefile $(STAMPS)/requirements
 	"$(PY)" -m pip install --disable-pip-version-check -q --no-deps -e .
 	mkdir -p "$(SHARE)" "$(VENV)/share/ament_index/resource_index/packages"
 	cp resource/demo_planner_ros "$(VENV)/share/ament_index/resource_index/packages/"
@@ -82,6 +83,10 @@ $(STAMPS)/editable: setup.py setup.cfg package.xml resource/demo_planner_ros Mak
 test: setup
 	rc=0; "$(PY)" -m pytest $(PYTEST_ARGS) || rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; exit 1; fi; exit $$rc
+
+# The linter needs only the pinned requirements, not the message build.
+lint: $(STAMPS)/requirements
+	"$(VENV)/bin/ruff" check demo_planner_ros test tools
 
 demo: setup
 	"$(VENV)/bin/demo-planner" demo

@@ -6,7 +6,7 @@ inside the core they are `pinocchio.SE3`.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin

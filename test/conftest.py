@@ -6,8 +6,12 @@ import contextlib
 import itertools
 import os
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import pytest
+
+if TYPE_CHECKING:
+    from rclpy.context import Context
 
 # Network rule: every ROS participant started by a test (in-process or as a subprocess) discovers
 # peers on localhost only. Set before anything imports rclpy.
@@ -36,7 +40,7 @@ def next_domain_id() -> int:
 
 
 @contextlib.contextmanager
-def _ros_context() -> Iterator["rclpy.context.Context"]:  # noqa: F821
+def _ros_context() -> Iterator[Context]:
     import rclpy
     from rclpy.context import Context
 
@@ -56,7 +60,7 @@ def _ros_context() -> Iterator["rclpy.context.Context"]:  # noqa: F821
 
 
 @pytest.fixture
-def ros_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
+def ros_domain() -> Iterator[Context]:
     """An initialised rclpy Context on a domain of its own; shut down after the test.
 
     Create nodes and executors with `context=ros_domain`. ROS_DOMAIN_ID is also set in os.environ
@@ -67,7 +71,7 @@ def ros_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
 
 
 @pytest.fixture(scope="module")
-def ros_module_domain() -> Iterator["rclpy.context.Context"]:  # noqa: F821
+def ros_module_domain() -> Iterator[Context]:
     """ros_domain for a whole test module, whose tests share one node (it starts once)."""
     with _ros_context() as context:
         yield context

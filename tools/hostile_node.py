@@ -217,7 +217,7 @@ rclpy.spin(n)
         print("| --- | --- | --- | --- | --- |")
         for wait in (False, True):
             futures = [client.plan_async(task="shelf_1", planner="keypoint", seed=i, wait=wait) for i in range(100)]
-            client.spin_until(lambda: all(f.done() for f in futures), 120.0)
+            client.spin_until(lambda futures=futures: all(f.done() for f in futures), 120.0)
             answered = [f.result() for f in futures if f.done()]
             accepted = sum(r.accepted for r in answered)
             print(f"| 100, wait {str(wait).lower()} | {len(answered)} | {accepted} | {len(answered) - accepted} "
@@ -256,7 +256,8 @@ rclpy.spin(n)
                 node.kill()
                 out, _ = node.communicate()
             joined = "worker joined" in out
-            print(f"\nSIGINT: planner_node exited {node.returncode} ({'worker joined' if joined else 'worker NOT joined'})")
+            print(f"\nSIGINT: planner_node exited {node.returncode} "
+                  f"({'worker joined' if joined else 'worker NOT joined'})")
         else:
             print(f"\nplanner_node had exited with {node.returncode}")
     return 0

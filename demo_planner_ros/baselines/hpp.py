@@ -34,6 +34,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -44,9 +45,12 @@ from demo_planner_ros.planning.path import ManipulationPath, Step, path_length
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
+from demo_planner_ros.planning.validation import DEFAULT_PARAMS as VALIDATION, validate_path
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.scene import Grasp
-from demo_planner_ros.planning.validation import DEFAULT_PARAMS as VALIDATION, validate_path
+
+if TYPE_CHECKING:   # planner.py imports this module: PlanOutcome is imported lazily at run time
+    from demo_planner_ros.planning.planner import PlanOutcome
 
 VARIANTS = ("hpp", "hpp_shortcut")
 KILL_MARGIN = 1.0          # s after the time limit before the worker is killed
@@ -294,7 +298,7 @@ def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
     return time_parameterize(graph, waypoints, steps, params)
 
 
-def _fail(message: str, **fields) -> "PlanOutcome":  # noqa: F821 - imported lazily (cycle)
+def _fail(message: str, **fields) -> PlanOutcome:
     from demo_planner_ros.planning.planner import PlanOutcome
 
     return PlanOutcome(False, message, "hpp", **fields)
@@ -302,7 +306,7 @@ def _fail(message: str, **fields) -> "PlanOutcome":  # noqa: F821 - imported laz
 
 def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termination, p,
                   variant: str | None = None, settings: HppSettings | None = None,
-                  keep_files: str | Path | None = None) -> "PlanOutcome":  # noqa: F821
+                  keep_files: str | Path | None = None) -> PlanOutcome:
     """Solve the task's start -> goal with HPP in a subprocess; never raises for planning failures.
 
     `p` (PlannerParams) gives the variant and the trajectory's sample period; `variant` ("hpp" or "hpp_shortcut")

@@ -69,8 +69,14 @@ class HppSession:
 
     def __init__(self, spec: dict, directory: Path = Path(".")):
         import pinocchio as pin
-        from pyhpp.constraints import (ComparisonType, ComparisonTypes, Implicit, LockedJoint,
-                                       RelativeTransformation, Transformation)
+        from pyhpp.constraints import (
+            ComparisonType,
+            ComparisonTypes,
+            Implicit,
+            LockedJoint,
+            RelativeTransformation,
+            Transformation,
+        )
         from pyhpp.core import Discretized, ProgressiveProjector, Straight
         from pyhpp.manipulation import Device, Graph, Problem, urdf
         from pyhpp.manipulation.constraint_graph_factory import ConstraintGraphFactory

@@ -21,11 +21,12 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Protocol
+from typing import Any, Protocol
 
-from demo_planner_ros.benchmark.records import (STATUS_CRASHED, STATUS_TIMEOUT, RunSpec, failure_record)
+from demo_planner_ros.benchmark.records import STATUS_CRASHED, STATUS_TIMEOUT, RunSpec, failure_record
 
 JOB_MODULE = "demo_planner_ros.benchmark.job"
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 RECORD_KEYS = ("task", "robot", "robot_pose_id", "seed", "planner", "success", "planning_time",
                "iterations", "path_length", "num_grasps", "message")
@@ -44,7 +45,7 @@ class RunSpec:
         return json.dumps(asdict(self), sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "RunSpec":
+    def from_dict(cls, d: dict[str, Any]) -> RunSpec:
         return cls(task=str(d["task"]), robot=str(d["robot"]), robot_pose_id=int(d["robot_pose_id"]),
                    seed=int(d["seed"]), planner=str(d["planner"]), max_time=float(d["max_time"]),
                    params=dict(d.get("params") or {}), grace=float(d.get("grace", 20.0)))
@@ -140,7 +141,7 @@ class ResultsWriter:
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> "ResultsWriter":
+    def __enter__(self) -> ResultsWriter:
         return self
 
     def __exit__(self, *_exc) -> None:

@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import math
 from collections import defaultdict
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -318,7 +319,7 @@ def plot_per_pose(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         planners = _ordered({k[1] for k in by_pose}, PLANNER_ORDER)
         fig, axes = plt.subplots(2, 2, figsize=(max(7.0, 0.5 * len(poses) * len(planners) + 3), 6.0))
         for ax, metric in zip(axes.flat, METRICS):
-            _bars(ax, poses, planners, lambda pose, p: by_pose.get((pose, p)), metric)
+            _bars(ax, poses, planners, lambda pose, p, cells=by_pose: cells.get((pose, p)), metric)
             ax.set_xlabel("robot base pose")
             ax.set_title(METRICS[metric][3])
         fig.suptitle(f"{task}, {robot}: per robot base pose (median, 25-75 %)")
@@ -537,7 +538,7 @@ def html_report(records: list[dict[str, Any]], figures: list[str], views: dict[t
 
 def text_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
-    line = lambda cells: "  ".join(c.ljust(w) if i < 3 else c.rjust(w)  # noqa: E731
+    line = lambda cells: "  ".join(c.ljust(w) if i < 3 else c.rjust(w)
                                    for i, (c, w) in enumerate(zip(cells, widths)))
     return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])
 
@@ -563,7 +564,8 @@ def planner_table(records: list[dict[str, Any]], a: str = "demo_guided", b: str 
         other = stats.get((task, robot, against)) if against else None
         if other is None:
             continue
-        ratio_rows.append([task, robot, f"{planner}/{against}", fmt(ratio(s.median_iterations, other.median_iterations)),
+        ratio_rows.append([task, robot, f"{planner}/{against}",
+                           fmt(ratio(s.median_iterations, other.median_iterations)),
                            fmt(ratio(s.median_time, other.median_time)),
                            fmt(ratio(s.success_rate, other.success_rate))])
     ratios = text_table(["task", "robot", "ratio", "med iter", "med time", "success"], ratio_rows) \

@@ -10,12 +10,20 @@ from __future__ import annotations
 import importlib.util
 import json
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
-from demo_planner_ros.benchmark.records import (RESULTS_FILE, VARIANT_SEPARATOR, ResultsWriter, RunSpec, done_keys,
-                                                read_results, split_variant)
+from demo_planner_ros.benchmark.records import (
+    RESULTS_FILE,
+    VARIANT_SEPARATOR,
+    ResultsWriter,
+    RunSpec,
+    done_keys,
+    read_results,
+    split_variant,
+)
 
 SWEEP_FILE = "sweep.json"
 DEFAULT_TASKS = ("shelf_1", "shelf_2", "shelf_3", "tunnel", "waiter")
@@ -68,7 +76,7 @@ class SweepConfig:
     @classmethod
     def parse(cls, tasks: str, robots: str, planners: str, poses: str, seeds: str, max_time: float,
               grace: float = 20.0, params: dict[str, Any] | None = None,
-              planner_seeds: Iterable[str] = (), variants: Iterable[str] = ()) -> "SweepConfig":
+              planner_seeds: Iterable[str] = (), variants: Iterable[str] = ()) -> SweepConfig:
         from demo_planner_ros.commands.plan import parse_params
 
         named = {}

@@ -234,7 +234,8 @@ def _run_with_node(args: argparse.Namespace, node: subprocess.Popen, log_path: P
             client.spin_until(arrived, 5.0)
             last = client.statuses[-1] if client.statuses else {}
             print(f"demo: node buffered {last.get('buffered_frames', '?')} of {n} frames "
-                  f"({last.get('rejected_frames', '?')} refused by the node's checks: NaN or invalid poses, see its log)")
+                  f"({last.get('rejected_frames', '?')} refused by the node's checks: NaN or invalid poses, "
+                  "see its log)")
 
         fields = {"task": args.task, "robot": robot, "robot_pose_id": pose_id, "planner": planner,
                   "seed": args.seed, "max_planning_time": float(args.max_time), "wait": True}

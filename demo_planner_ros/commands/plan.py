@@ -12,7 +12,8 @@ from demo_planner_ros.commands.arguments import check_planner_params, number
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
     parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
-    parser.add_argument("--robot-pose", type=number(0, integer=True), default=0, help="index of the stored robot base pose")
+    parser.add_argument("--robot-pose", type=number(0, integer=True), default=0,
+                        help="index of the stored robot base pose")
     parser.add_argument("--planner", default="demo_guided", help="demo_guided | keypoint | hpp")
     parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=1)
     parser.add_argument("--max-time", type=number(0.0, open_lo=True), default=60.0, help="time limit in seconds (> 0)")

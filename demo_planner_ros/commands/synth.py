@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
           f"({truth.num_frames} true, {truth.times[-1]:.1f} s at {params.rate:g} fps), "
           f"{path.stat().st_size / 1024:.0f} KiB")
     for c in result.carries:
-        print(f"  carry {c.object_id:<16} frames {c.first_frame}-{c.last_frame}, transit at z={c.transit_height:.3f} m, "
+        print(f"  carry {c.object_id:<16} frames {c.first_frame}-{c.last_frame}, "
+              f"transit at z={c.transit_height:.3f} m, "
               f"{len(c.via_points)} via points, {c.check.samples} poses checked ({c.check.pairs} pairs, "
               f"attempt {c.attempts}), min clearance {1000 * c.check.min_clearance:.1f} mm ({c.check.closest})")
     return 0

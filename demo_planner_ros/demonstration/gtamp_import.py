@@ -41,15 +41,17 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import (PoseError, pose_distance, se3_from_matrix, se3_identity_error,
-                                       xyzquat_from_se3)
+from demo_planner_ros.geometry import PoseError, pose_distance, se3_from_matrix, se3_identity_error, xyzquat_from_se3
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
+
+if TYPE_CHECKING:
+    from demo_planner_ros.scene.task import Placement
 
 DEFAULT_FPS = 30.0
 # "Unchanged" between two subgoals: the benchmark's own SE3 precision (its checker's error_identity,
@@ -287,7 +289,7 @@ def _object_types(recording: GtampRecording) -> list[tuple[str, str]]:
         raw = recording.object_ids[i]
         upper = raw.strip().upper()
         try:
-            if not (upper.startswith("YCBV_") or upper.startswith("CUBOID_")):
+            if not upper.startswith(("YCBV_", "CUBOID_")):
                 raise ValueError(raw)
             type_id = object_type(raw).type_id
         except ValueError:

@@ -18,11 +18,12 @@ import re
 import struct
 import sys
 import zlib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from io import BytesIO
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -253,7 +254,7 @@ def _msg_dependencies(text: str, package: str) -> list[str]:
     return sorted(deps)
 
 
-@lru_cache(maxsize=None)
+@cache
 def full_message_definition(type_name: str = DEMO_FRAME_TYPE) -> str:
     """The `ros2msg` concatenated definition, laid out as rosbag2's LocalMessageDefinitionSource does:
     the message text, then depth-first each dependency once as `\\n` + 80 `=` + `MSG: pkg/Name`."""
@@ -499,7 +500,7 @@ def _decode_topic(scan: _Scan, topic: str, path: Path, warnings: list[str]) -> l
             raise BagError(f"{path}: topic {topic} carries {schema.name}, not {DEMO_FRAME_TYPE}")
         try:
             decoder = factory.decoder_for(c.message_encoding, schema)
-        except Exception as exc:  # noqa: BLE001 -- a broken schema text
+        except Exception as exc:  # a broken schema text
             raise BagError(f"{path}: cannot parse the {schema.name} schema of topic {topic} ({exc})") from exc
         if decoder is None:
             raise BagError(f"{path}: topic {topic} uses encoding {c.message_encoding!r}/{schema.encoding!r}, "

@@ -11,8 +11,8 @@ placements where it rests at the start and at the end. Uses the Agg backend: no 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -228,7 +228,7 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
             label = name
         ax3.scatter(*p.T, s=2.5, color=colors[i], alpha=0.45, depthshade=False, label=label)
         ax2.scatter(p[:, 0], p[:, 1], s=2.0, color=colors[i], alpha=0.4)
-    for i, _, grasp, release in _keyframes(demo, truth):
+    for _, _, grasp, release in _keyframes(demo, truth):
         ax3.scatter(*grasp[:3], marker="^", s=55, color="tab:green", edgecolor="k", linewidths=0.5, zorder=5)
         ax3.scatter(*release[:3], marker="v", s=55, color="tab:red", edgecolor="k", linewidths=0.5, zorder=5)
         ax2.scatter(*grasp[:2], marker="^", s=45, color="tab:green", edgecolor="k", linewidths=0.5, zorder=5)

@@ -18,15 +18,15 @@ object that moves relative to every support it could rest on is refused as befor
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import (QUAT_NORM_TOLERANCE, minimal_rotation, points_in_polygon_2d,
-                                       polygon_normal)
+from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, minimal_rotation, points_in_polygon_2d, polygon_normal
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 # A snapper maps (object id, rough world pose) to (snapped pose, support surface name), or None.

@@ -30,8 +30,8 @@ about the tray's surface centre (what a camera sees), not the link origin on the
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
-from typing import Callable, Mapping, Sequence
 
 import coal
 import numpy as np
@@ -103,7 +103,7 @@ class SynthParams:
     flicker_frames: tuple[int, int] = (1, 3)
     confidence: bool = True                   # estimator confidence: ~0.9, low on outliers, 0 on NaN
 
-    def without_noise(self) -> "SynthParams":
+    def without_noise(self) -> SynthParams:
         return replace(self, noise=False)
 
 
@@ -326,7 +326,7 @@ def _yaw_pose(xyz: np.ndarray, yaw: float) -> pin.SE3:
 class _Tray:
     """Rest poses and drives of the robot platform proxy (geometry only; draws come from the caller)."""
 
-    def __init__(self, task: Task, robot: str, params: SynthParams, checker: "PathChecker"):
+    def __init__(self, task: Task, robot: str, params: SynthParams, checker: PathChecker):
         self.params, self.checker = params, checker
         self.surface = robot_spec(robot).platform_surface
         self.start = platform_start_pose(task, robot)
@@ -733,7 +733,7 @@ class _Planner:
                 z_floor = max(z_t + p.raise_step, max(tops) + down + clearance)
                 if z_floor > max(start.translation[2], goal.translation[2]) + MAX_LIFT:
                     raise SynthesisError(
-                        f"the carry of '{oid}' is blocked by {', '.join(sorted(set(n for _, n in check.collisions)))}"
+                        f"the carry of '{oid}' is blocked by {', '.join(sorted({n for _, n in check.collisions}))}"
                         f" and going over it would need a lift above {MAX_LIFT} m")
 
 
@@ -928,7 +928,8 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
     poses[outlier, :3] += direction * rng.uniform(*params.outlier_distance, (k, 1))
     axis = rng.normal(size=(k, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    poses[outlier, 3:] = quat_mul(poses[outlier, 3:], quat_from_rotvec(axis * rng.uniform(*params.outlier_rotation, (k, 1))))
+    poses[outlier, 3:] = quat_mul(poses[outlier, 3:],
+                                  quat_from_rotvec(axis * rng.uniform(*params.outlier_rotation, (k, 1))))
     poses[..., 3:] /= np.linalg.norm(poses[..., 3:], axis=-1, keepdims=True)
     for oid, pivot in pivots.items():  # turned about the pivot: p' = p + (R - R') c
         i = truth.object_ids.index(oid)

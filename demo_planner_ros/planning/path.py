@@ -150,7 +150,7 @@ class ManipulationPath:
     steps: list[dict] = field(default_factory=list)
 
     @classmethod
-    def build(cls, graph: ConstraintGraph, waypoints: list[Waypoint], steps: list[Step]) -> "ManipulationPath":
+    def build(cls, graph: ConstraintGraph, waypoints: list[Waypoint], steps: list[Step]) -> ManipulationPath:
         scene = graph.scene
         model = scene.robot.model
         joint_names = [model.names[j] for j in range(1, model.njoints)]
@@ -180,7 +180,7 @@ class ManipulationPath:
         Path(path).write_text(json.dumps(self.to_json()))
 
     @classmethod
-    def load(cls, path: str | Path) -> "ManipulationPath":
+    def load(cls, path: str | Path) -> ManipulationPath:
         try:
             data = json.loads(Path(path).read_text())
         except json.JSONDecodeError as exc:

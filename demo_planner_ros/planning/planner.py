@@ -6,10 +6,10 @@ demonstration's key poses: uniform targets), `hpp` (the baseline, see `baselines
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +62,7 @@ class PlannerParams:
     hpp_variant: str = "hpp"                  # HPP baseline: "hpp" or "hpp_shortcut" (random shortcut)
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any] | None) -> "PlannerParams":
+    def from_dict(cls, values: dict[str, Any] | None) -> PlannerParams:
         params = cls()
         for key, value in (values or {}).items():
             if not hasattr(params, key):

@@ -16,7 +16,6 @@ from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, TaskError, segmentation_params
 from demo_planner_ros.scene.types import ContactSurface
 
-
 # How far (m, rad) a demonstration's segmented start or goal placement may lie from the task's.
 # The bundled synthetic bags (estimator noise, then snapped) disagree by at most 1.8 mm and 0.6 deg
 # (20 start/goal placements of the five tasks); 1 cm / 3 deg leaves five times that, and still refuses

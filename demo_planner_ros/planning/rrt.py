@@ -10,8 +10,8 @@ ends when the start and goal nodes are in one tree.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import pinocchio as pin

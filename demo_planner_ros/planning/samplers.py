@@ -8,8 +8,9 @@ fails (the thesis's extension).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin

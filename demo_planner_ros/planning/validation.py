@@ -260,7 +260,7 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
                          f"{match.min_height * 1000:.2f}..{match.max_height * 1000:.2f} mm")
                 failing.setdefault(oid, []).append((k, f"object {oid} is neither grasped nor placed ({where}; "
                                                        f"placed means -0.1 < d < 2 mm)"))
-    for oid, found in failing.items():
+    for found in failing.values():
         first = 0
         for n in range(1, len(found) + 1):
             if n == len(found) or found[n][0] != found[n - 1][0] + 1:

@@ -17,8 +17,9 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -31,8 +32,14 @@ from std_srvs.srv import Trigger
 
 from demo_planner_ros.benchmark.executors import LocalExecutor
 from demo_planner_ros.benchmark.progress import format_duration
-from demo_planner_ros.benchmark.records import (STATUS_ERROR, STATUS_TIMEOUT, RunSpec, failure_record,
-                                                make_record, read_results)
+from demo_planner_ros.benchmark.records import (
+    STATUS_ERROR,
+    STATUS_TIMEOUT,
+    RunSpec,
+    failure_record,
+    make_record,
+    read_results,
+)
 from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep, summarize
 
 PARAMETER_DESCRIPTIONS = {

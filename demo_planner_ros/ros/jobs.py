@@ -11,8 +11,9 @@ import itertools
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from demo_planner_ros.planning.termination import CancelToken
 

@@ -8,8 +8,9 @@ pictures show where the plan really holds the object, whatever the demonstration
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin

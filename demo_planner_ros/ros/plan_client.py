@@ -110,7 +110,7 @@ class PlanClient:
         if self._own_context:
             self.context.try_shutdown()
 
-    def __enter__(self) -> "PlanClient":
+    def __enter__(self) -> PlanClient:
         return self
 
     def __exit__(self, *_: Any) -> None:
@@ -175,7 +175,7 @@ class PlanClient:
 
     def result_of(self, job_id: int, timeout: float) -> PlanResult | None:
         """The ~/result message of a job, waiting for it up to `timeout`."""
-        found = lambda: next((r for r in self.results if r.job_id == job_id), None)  # noqa: E731
+        found = lambda: next((r for r in self.results if r.job_id == job_id), None)
         self.spin_until(lambda: found() is not None, timeout)
         return found()
 

@@ -48,8 +48,7 @@ from demo_planner_msgs.action import PlanDemonstration
 from demo_planner_msgs.msg import DemoFrame, PlanResult
 from demo_planner_msgs.srv import PlanFromDemonstration
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.exceptions import ParameterException
@@ -63,8 +62,7 @@ from visualization_msgs.msg import MarkerArray
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.planner import PLANNERS, plan
-from demo_planner_ros.ros.conversions import (FrameError, check_frame, failed_result, frame_from_msg,
-                                              outcome_to_result)
+from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
@@ -94,7 +92,8 @@ class ParameterSpec:
     kind: int
     read_only: bool
     description: str
-    range: tuple[float, float] | None = None   # inclusive; declared in the descriptor, so `ros2 param describe` shows it
+    # Inclusive; declared in the descriptor, so `ros2 param describe` shows it.
+    range: tuple[float, float] | None = None
 
 
 PARAMETERS: dict[str, ParameterSpec] = {
@@ -489,7 +488,8 @@ class PlannerNode(Node):
         if task.demonstration is not None and Path(task.demonstration).exists():
             job.source = f"the task's bag {task.demonstration}"
         elif planner == "demo_guided":
-            raise RequestError(f"demonstration: planner demo_guided needs a demonstration: no frames received on {topic} "
+            raise RequestError(f"demonstration: planner demo_guided needs a demonstration: no frames received "
+                               f"on {topic} "
                                f"and task {task.name} has no bag; replay one (bag_play) or give "
                                "demonstration: <bag path>")
         else:
@@ -784,7 +784,7 @@ class PlannerNode(Node):
 # ----------------------------------------------------------------------------------------------
 # Process entry point
 
-USAGE = f"""usage: planner_node [--ros-args -p NAME:=VALUE ... -r __node:=NAME]
+USAGE = """usage: planner_node [--ros-args -p NAME:=VALUE ... -r __node:=NAME]
 
 Parameters:
 """ + "\n".join(f"  {name} (default {s.default!r}{', read-only' if s.read_only else ''}"
@@ -825,7 +825,8 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         left = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
         logger.info(f"stopped in {time.perf_counter() - started:.2f} s "
-                    f"(worker {'joined' if worker_gone else 'STILL RUNNING'}; threads left: {', '.join(left) or 'none'})")
+                    f"(worker {'joined' if worker_gone else 'STILL RUNNING'}; "
+                    f"threads left: {', '.join(left) or 'none'})")
         return 0 if worker_gone else 1
     finally:
         rclpy.try_shutdown()

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy,
-                       qos_profile_services_default)
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSHistoryPolicy,
+    QoSProfile,
+    QoSReliabilityPolicy,
+    qos_profile_services_default,
+)
 
 # Demonstration frames: best effort matches reliable publishers (bag_play) and sensor-data ones
 # (pose estimators use qos_profile_sensor_data); a RELIABLE subscription never matched the latter,

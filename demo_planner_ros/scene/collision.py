@@ -41,7 +41,7 @@ def coal_geometry(shape: Shape) -> coal.CollisionGeometry:
     raise ValueError(f"shape {shape.name}: unsupported kind {shape.kind}")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _convex(model: str) -> coal.ConvexBase:
     """The shipped polyhedron as a coal convex, built once and shared (collision queries only read
     it); rebuilding the hull with qhull gives coal the vertex neighbours its GJK support search walks."""
@@ -151,7 +151,7 @@ class StateValidityChecker:
         def add(a: int, b: int, static: bool) -> None:
             (static_pairs.append((a, b)) if static else pairs.add((min(a, b), max(a, b))))
 
-        for fname, fids in furniture_ids.items():
+        for fids in furniture_ids.values():
             for f in fids:
                 if f in robot_ignored_ids:
                     continue
@@ -230,7 +230,7 @@ class StateValidityChecker:
                 out.append((names[p.first], names[p.second]))
         return out
 
-    def _batch_pool(self) -> "pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager":
+    def _batch_pool(self) -> pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager:
         """A pool of broad-phase managers (an AABB tree per thread over this state's geometry): the
         same answers as a plain GeometryPool, 3-8 times faster here because most pairs are far apart
         (measured by `demo-planner bench-collision`)."""

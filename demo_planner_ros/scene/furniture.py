@@ -20,8 +20,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import se3_from_matrix, yaw_of
-from demo_planner_ros.geometry import points_in_polygon_2d, polygon_normal
+from demo_planner_ros.geometry import points_in_polygon_2d, polygon_normal, se3_from_matrix, yaw_of
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Shape
 
 LEG_SIDE = 0.05

@@ -7,8 +7,8 @@ random seeds from the caller's generator, so results are deterministic given a s
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import pinocchio as pin

@@ -25,10 +25,10 @@ shapes would dip into the support.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import NamedTuple, Sequence
+from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -271,7 +271,7 @@ def _unsupported(type_id: str, why: str = "unknown object type") -> ValueError:
     return ValueError(f"{why} {type_id!r}; supported: {', '.join(SUPPORTED_OBJECT_IDS)}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def object_type(type_id: str) -> ObjectType:
     """The ObjectType of a benchmark id or alias (cached; the returned data is immutable)."""
     if not isinstance(type_id, str):
@@ -414,7 +414,7 @@ class _SupportPolygon:
     polygon_2d: np.ndarray
 
     @staticmethod
-    def of(support: str, surface_name: str, index: int, polygon: np.ndarray) -> "_SupportPolygon":
+    def of(support: str, surface_name: str, index: int, polygon: np.ndarray) -> _SupportPolygon:
         p = np.asarray(polygon, dtype=float)
         n = polygon_normal(p)
         u, v = plane_basis(n)

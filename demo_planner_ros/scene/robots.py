@@ -249,7 +249,7 @@ def _link_of(model: pin.Model, geom: pin.GeometryObject) -> str:
     return model.frames[geom.parentFrame].name
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _template(name: str, exact_meshes: bool) -> _Template:
     spec = _SPECS[name]
     urdf = MODELS_DIR / f"{name}.urdf"

@@ -36,7 +36,7 @@ class Shape:
         if (self.kind == "convex") != bool(self.model):
             raise ValueError(f"shape {self.name}: a convex shape needs a model file, other kinds none")
 
-    def placed(self, pose: pin.SE3) -> "Shape":
+    def placed(self, pose: pin.SE3) -> Shape:
         """The same shape with `pose` applied on the left of its placement (owner frame -> world)."""
         return replace(self, placement=pose * self.placement)
 
@@ -66,7 +66,7 @@ class ContactSurface:
     name: str
     polygons: tuple[np.ndarray, ...]
 
-    def in_frame(self, pose: pin.SE3) -> "ContactSurface":
+    def in_frame(self, pose: pin.SE3) -> ContactSurface:
         """The same surface with vertices expressed through `pose` (owner frame -> world)."""
         return ContactSurface(
             self.name, tuple((pose.rotation @ p.T).T + pose.translation for p in self.polygons)

@@ -117,7 +117,7 @@ def shape_mesh(shape: Shape) -> TriangleMesh:
     return TriangleMesh(vertices.astype(np.float32), mesh.faces)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def robot_visuals(robot_name: str) -> tuple[pin.Model, tuple[RobotVisual, ...]]:
     """The robot's URDF model at identity base pose and its visual geometries, meshed (cached)."""
     urdf = str(MODELS_DIR / f"{robot_name}.urdf")

@@ -231,7 +231,8 @@ def keyframe_indices(times: np.ndarray, positions: np.ndarray, quaternions: np.n
     while k < n:
         j = np.arange(a + 1, k)
         s = (times[j] - times[a]) / max(times[k] - times[a], 1e-12)
-        position_error = np.linalg.norm(positions[a] + s[:, None] * (positions[k] - positions[a]) - positions[j], axis=1)
+        position_error = np.linalg.norm(positions[a] + s[:, None] * (positions[k] - positions[a]) - positions[j],
+                                        axis=1)
         dots = np.abs(np.einsum("ij,ij->i", _slerp(quaternions[a], quaternions[k], s), quaternions[j]))
         angle_error = 2 * np.arccos(np.clip(dots, 0.0, 1.0))
         if (position_error.max() > KEYFRAME_POSITION_TOL or angle_error.max() > KEYFRAME_ANGLE_TOL
@@ -445,7 +446,9 @@ _PAGE = """<!DOCTYPE html>
   var animator = viewer.animator;
   // The bar drives the clips' time itself: every action is active (so a seek shows its pose) but
   // the animator's own clock never runs.
-  animator.actions.forEach(function (a) {{ a.setLoop(MeshCat.THREE.LoopOnce, 1); a.clampWhenFinished = true; a.play(); }});
+  animator.actions.forEach(function (a) {{
+    a.setLoop(MeshCat.THREE.LoopOnce, 1); a.clampWhenFinished = true; a.play();
+  }});
   var playButton = document.getElementById("play"), slider = document.getElementById("time");
   var clock = document.getElementById("clock"), stepLabel = document.getElementById("step");
   var state = {{ time: 0, playing: false, last: null }};

@@ -15,8 +15,8 @@ import yaml
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from demo_planner_ros.cli import main as cli_main  # noqa: E402
-from demo_planner_ros.demonstration.gtamp_import import (  # noqa: E402
+from demo_planner_ros.cli import main as cli_main
+from demo_planner_ros.demonstration.gtamp_import import (
     BENCHMARK_INITIAL_Q,
     GtampImportError,
     benchmark_start_q,
@@ -26,12 +26,12 @@ from demo_planner_ros.demonstration.gtamp_import import (  # noqa: E402
     read_recording,
     recording_from_dict,
 )
-from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag  # noqa: E402
-from demo_planner_ros.geometry import se3_from_xyz_quat  # noqa: E402
-from demo_planner_ros.scene.objects import object_type, snap_details  # noqa: E402
-from demo_planner_ros.scene.robots import robot_spec  # noqa: E402
-from demo_planner_ros.scene.scene import Scene  # noqa: E402
-from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task  # noqa: E402
+from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.geometry import se3_from_xyz_quat
+from demo_planner_ros.scene.objects import object_type, snap_details
+from demo_planner_ros.scene.robots import robot_spec
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task
 
 GAP = 0.0011            # subgoals rest 1.1 mm above their surface
 CRACKER_HALF_Z = 0.107  # contact corners of YCBV_02
@@ -118,7 +118,6 @@ def recording(objects: list[tuple[str, list[np.ndarray]]], runs: list[tuple[int,
     rng = np.random.default_rng(seed)
     furniture = furniture or [table_entry(), shelf_entry()]
     n = len(objects)
-    k = len(objects[0][1])
     contacts = np.zeros((n, n_frames), dtype=bool)
     poses = np.empty((n, n_frames, 4, 4))
     for o, (_, subgoals) in enumerate(objects):
@@ -382,7 +381,8 @@ def test_imported_recording_plans_between_its_exact_subgoals(tmp_path: Path, she
     outcome = plan(task, "panda", 0, planner="demo_guided", seed=1, max_planning_time=30)
     assert outcome.success, outcome.message
     first, last = outcome.path.waypoints[0], outcome.path.waypoints[-1]
-    for waypoint, subgoal in ((first, data["subgoal_objects_poses"][0][0]), (last, data["subgoal_objects_poses"][0][-1])):
+    subgoals = data["subgoal_objects_poses"][0]
+    for waypoint, subgoal in ((first, subgoals[0]), (last, subgoals[-1])):
         pose = se3_from_xyz_quat(waypoint["objects"][0][:3], waypoint["objects"][0][3:]).homogeneous
         assert np.abs(pose[:3, 3] - subgoal[:3, 3]).max() <= 1e-3
         assert np.abs(pose[:3, :3] - subgoal[:3, :3]).max() <= 1e-3

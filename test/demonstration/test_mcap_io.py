@@ -11,7 +11,7 @@ import pytest
 # Network rule, before anything can import rclpy.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from demo_planner_ros.demonstration.mcap_io import (  # noqa: E402
+from demo_planner_ros.demonstration.mcap_io import (
     DEMO_FRAME_TYPE,
     FRAMES_TOPIC,
     GROUND_TRUTH_TOPIC,
@@ -23,7 +23,7 @@ from demo_planner_ros.demonstration.mcap_io import (  # noqa: E402
     read_demonstration_bag,
     write_demonstration_bag,
 )
-from demo_planner_ros.demonstration.model import Demonstration  # noqa: E402
+from demo_planner_ros.demonstration.model import Demonstration
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -217,7 +217,7 @@ def test_bag_on_another_topic_names_topics_found(tmp_path: Path, demo: Demonstra
 
 
 def test_frames_with_varying_ids_are_merged() -> None:
-    pose = lambda x: [x, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # noqa: E731
+    pose = lambda x: [x, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
     frames = [
         DemoFrameData(0.0, "world", ["a"], [pose(1)], [False], [0.9]),
         {"stamp": 0.2, "frame_id": "world", "object_ids": ["b", "a"], "poses": [pose(2), pose(3)],

@@ -11,7 +11,14 @@ import pytest
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import (
-    DemonstrationError, SegmentationParams, debounce, make_snapper, robust_pose, segment, snap_to_support)
+    DemonstrationError,
+    SegmentationParams,
+    debounce,
+    make_snapper,
+    robust_pose,
+    segment,
+    snap_to_support,
+)
 from demo_planner_ros.geometry import pose_distance, quat_xyzw_to_matrix, xyzquat_from_se3, yaw_of
 from demo_planner_ros.scene.types import ContactSurface, Handle, ObjectType, Shape
 
@@ -140,7 +147,7 @@ def corrupt(truth: Truth, rng: np.random.Generator, jitter: bool = False, outlie
     if flicker:
         for i in range(n):
             runs = np.flatnonzero(np.diff(np.r_[0, grasped[i].astype(int), 0]))
-            for a, b in zip(runs[::2], runs[1::2]):  # a 2-frame false release inside each grasp
+            for a, _ in zip(runs[::2], runs[1::2]):  # a 2-frame false release inside each grasp
                 grasped[i, a + 20:a + 22] = False
         for f in range(10, t - 10, 37):  # 2-frame false grasps, some while another object is held
             grasped[(f // 37) % n, f:f + 2] = True
@@ -344,7 +351,8 @@ def test_resting_object_moves_without_grasp():
     truth = make_demo()
     b_first = int(np.flatnonzero(truth.demo.grasped[1])[0])
     truth.demo.poses[1, 40:b_first, 0] += 0.04  # 'b' slides 4 cm while 'a' is being moved
-    with pytest.raises(DemonstrationError, match=rf"'b' moves 4\.0 cm between frame \d+ .* frame \d+ .*0-{b_first - 1}"):
+    with pytest.raises(DemonstrationError,
+                       match=rf"'b' moves 4\.0 cm between frame \d+ .* frame \d+ .*0-{b_first - 1}"):
         segment(truth.demo, TYPES, SUPPORTS)
     # A 2 cm slide is within tolerance: it is averaged, not refused.
     truth = make_demo()

@@ -12,8 +12,16 @@ import pytest
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.demonstration.synthesis import (
-    PLATFORM_ID, PathChecker, SynthesisError, SynthParams, check_demonstration, check_platform_drives, quat_angle,
-    synthesize, synthesize_with_report)
+    PLATFORM_ID,
+    PathChecker,
+    SynthesisError,
+    SynthParams,
+    check_demonstration,
+    check_platform_drives,
+    quat_angle,
+    synthesize,
+    synthesize_with_report,
+)
 from demo_planner_ros.geometry import pose_distance, se3_from_xyzquat
 from demo_planner_ros.planning.problem import build_problem
 from demo_planner_ros.scene.furniture import make_furniture

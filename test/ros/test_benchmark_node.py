@@ -9,7 +9,6 @@ import time
 import uuid
 
 import pytest
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node

@@ -12,9 +12,19 @@ from visualization_msgs.msg import Marker
 from demo_planner_ros.demonstration.mcap_io import DemoFrameData
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, pose_distance
 from demo_planner_ros.planning.planner import plan
-from demo_planner_ros.ros.conversions import (FieldError, FrameError, check_frame, duration_to_seconds,
-                                              failed_result, frame_from_msg, frame_to_msg, message_to_data,
-                                              outcome_to_result, set_message_fields, trajectory_positions)
+from demo_planner_ros.ros.conversions import (
+    FieldError,
+    FrameError,
+    check_frame,
+    duration_to_seconds,
+    failed_result,
+    frame_from_msg,
+    frame_to_msg,
+    message_to_data,
+    outcome_to_result,
+    set_message_fields,
+    trajectory_positions,
+)
 from demo_planner_ros.ros.markers import gripper_path, key_object_poses, path_markers, scene_markers
 from demo_planner_ros.ros.plan_client import request_from_yaml, response_to_yaml
 from demo_planner_ros.scene.object_models import convex_model
@@ -26,7 +36,8 @@ TASK_IDS = ["cracker_box"]
 
 def _frame(**overrides) -> DemoFrameData:
     values = dict(stamp=12.345678901, frame_id="world", object_ids=["cracker_box", "sugar_box"],
-                  poses=[[0.2, -0.25, 0.858, 0, 0, 0, 1], [0.1, 0.2, 0.9, 0, 0, 0.7071067811865476, 0.7071067811865476]],
+                  poses=[[0.2, -0.25, 0.858, 0, 0, 0, 1],
+                         [0.1, 0.2, 0.9, 0, 0, 0.7071067811865476, 0.7071067811865476]],
                   grasped=[True, False], confidence=[0.9, 0.25])
     values.update(overrides)
     return DemoFrameData(**values)
@@ -198,7 +209,8 @@ def test_request_yaml_like_ros2_service_call() -> None:
 def test_response_yaml(solved) -> None:
     import yaml
 
-    response = PlanFromDemonstration.Response(accepted=True, job_id=4, message="ok", result=outcome_to_result(4, solved))
+    response = PlanFromDemonstration.Response(accepted=True, job_id=4, message="ok",
+                                              result=outcome_to_result(4, solved))
     data = yaml.safe_load(response_to_yaml(response))
     assert data["accepted"] is True and data["result"]["job_id"] == 4
     assert len(data["result"]["trajectory"]["points"]) == len(solved.trajectory.points)

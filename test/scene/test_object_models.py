@@ -24,7 +24,7 @@ NUMBERS = ("02", "03", "05", "12")
 CONSERVATIVE_TOLERANCE = 1e-4   # m: no mesh vertex may lie further outside the model
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _mesh(number: str) -> tuple[np.ndarray, np.ndarray]:
     return read_obj(MESHES / f"obj_0000{number}.obj", 0.001)
 
@@ -80,7 +80,7 @@ def test_coal_collides_the_model_not_a_box():
                             coal.CollisionRequest(), coal.CollisionResult())
 
     assert not hits(at + [0.0012, 0, 0]) and hits(at + [0.0008, 0, 0]) and hits(at - [0.01, 0, 0])
-    lo, hi = model.vertices.min(axis=0), model.vertices.max(axis=0)
+    hi = model.vertices.max(axis=0)
     corner = np.array([hi[0], hi[1], hi[2]]) - 0.002
     assert not hits(corner)
 

@@ -7,13 +7,26 @@ import pinocchio as pin
 import pytest
 
 from demo_planner_ros.geometry import polygon_normal
-from demo_planner_ros.scene.furniture import (
-    make_furniture, robot_base_box, shelf, table, tunnel)
-from demo_planner_ros.scene.objects import (
-    HOLD_MARGIN, PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
-    ordered_outward, placement_error, rest_pose_on_surface, resting_faces, snap_details,
-    snap_to_surface, support_set, usable_handles)
+from demo_planner_ros.scene.furniture import make_furniture, robot_base_box, shelf, table, tunnel
 from demo_planner_ros.scene.object_models import convex_model
+from demo_planner_ros.scene.objects import (
+    HOLD_MARGIN,
+    PLACEMENT_MAX_HEIGHT,
+    face_box_clearance,
+    face_spread,
+    find_supports,
+    grasp_width,
+    is_placed,
+    object_type,
+    ordered_outward,
+    placement_error,
+    rest_pose_on_surface,
+    resting_faces,
+    snap_details,
+    snap_to_surface,
+    support_set,
+    usable_handles,
+)
 from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
 
 YCBV = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12")

@@ -11,7 +11,11 @@ import pytest
 from demo_planner_ros.scene.robot_models import MODELS_DIR
 from demo_planner_ros.scene.robot_models.generate import generated_files
 from demo_planner_ros.scene.robots import (
-    HAND_LINKS, ROBOT_NAMES, UnknownRobotError, load_robot, robot_spec,
+    HAND_LINKS,
+    ROBOT_NAMES,
+    UnknownRobotError,
+    load_robot,
+    robot_spec,
 )
 
 # Facts sheet section 6: nq, base -> gripper at the initial q (kmr: in the world), and the number
@@ -26,7 +30,7 @@ def colliding_links(robot, q) -> set[tuple[str, str]]:
     model, geom = robot.model, robot.collision_model
     gdata = pin.GeometryData(geom)
     pin.computeCollisions(model, model.createData(), geom, gdata, q, False)
-    link = lambda i: model.frames[geom.geometryObjects[i].parentFrame].name  # noqa: E731
+    link = lambda i: model.frames[geom.geometryObjects[i].parentFrame].name
     return {(link(p.first), link(p.second)) for k, p in enumerate(geom.collisionPairs)
             if gdata.collisionResults[k].isCollision()}
 

@@ -25,7 +25,7 @@ try:
 except (BrowserUnavailable, ImportError) as exc:
     pytest.skip(f"no headless browser for the viewer test: {exc}", allow_module_level=True)
 
-from PIL import Image  # noqa: E402 -- only once the browser is known to exist
+from PIL import Image  # only once the browser is known to exist
 
 CHANGED_LEVEL = 40        # levels (0-255) in some colour channel for a pixel to count as changed
 

@@ -18,12 +18,16 @@ import umsgpack
 from demo_planner_ros import cli
 from demo_planner_ros.benchmark.job import run_spec
 from demo_planner_ros.benchmark.records import RunSpec
-from demo_planner_ros.geometry import se3_from_xyzquat
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.planner import plan
 from demo_planner_ros.scene.objects import grasp_width
-from demo_planner_ros.visualization.plan_page import (FINGER_MOTION_S, load_path_scene, path_timeline,
-                                                      write_job_page, write_plan_page)
+from demo_planner_ros.visualization.plan_page import (
+    FINGER_MOTION_S,
+    load_path_scene,
+    path_timeline,
+    write_job_page,
+    write_plan_page,
+)
 
 BAG = Path(__file__).resolve().parents[2] / "bags" / "shelf_1.mcap"
 

@@ -96,7 +96,7 @@ def write_obj(path: str | Path, mesh: ConvexMesh, header: str) -> None:
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def convex_model(name: str) -> ConvexMesh:
     """The shipped model `name` (file name in this folder), read once; arrays are read-only."""
     path = MODELS_DIR / name
