@@ -5,6 +5,7 @@
 #   make lint             ruff over the package, tests and tools (rules in pyproject.toml)
 #   make demo             setup, then `demo-planner demo`
 #   make bench-collision  setup, then `demo-planner bench-collision`
+#   make bench-overhead   setup, then `demo-planner bench-overhead` (costs outside the planner's search)
 #   make bench-gtamp      setup, then the thesis's protocol on the real recordings (resumable), report
 
 SHELL := /bin/bash
@@ -32,7 +33,7 @@ INTERFACES := msg_schemas/CMakeLists.txt msg_schemas/package.xml \
 # The ROS wheels install a ROS prefix (share/, lib/, include/) into the venv itself.
 ROS_ENV := PATH="$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(VENV)" AMENT_PREFIX_PATH="$(VENV)"
 
-.PHONY: setup test lint demo bench-collision bench-gtamp msgs clean-build
+.PHONY: setup test lint demo bench-collision bench-overhead bench-gtamp msgs clean-build
 
 setup: $(STAMPS)/requirements $(STAMPS)/msgs $(STAMPS)/editable
 
@@ -93,6 +94,9 @@ demo: setup
 
 bench-collision: setup
 	"$(VENV)/bin/demo-planner" bench-collision
+
+bench-overhead: setup
+	"$(VENV)/bin/demo-planner" bench-overhead
 
 # The thesis's protocol on the five real recordings, into docs/results/gtamp (resumable: a sweep
 # stopped midway goes on where it was). GTAMP_WORKERS runs in parallel (2 cores here).

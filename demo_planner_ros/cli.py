@@ -25,6 +25,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bench-collision": ("demo_planner_ros.commands.bench_collision",
                         "collision-check and IK speed per robot on shelf_3"),
     "bench-planner": ("demo_planner_ros.commands.bench_planner", "planner benchmark table"),
+    "bench-overhead": ("demo_planner_ros.commands.bench_overhead",
+                       "costs outside the search: robot at a new base pose, segmentation, planner service"),
     "bench": ("demo_planner_ros.commands.bench", "benchmark sweep (ours vs HPP)"),
     "report": ("demo_planner_ros.commands.report", "figures and tables of a sweep"),
 }
