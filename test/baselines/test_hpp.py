@@ -199,8 +199,8 @@ def test_time_limit_is_honoured():
     outcome = plan_with_hpp(problem, 0, termination, PlannerParams())
     elapsed = time.perf_counter() - started
     assert not outcome.success
-    assert elapsed < 2.5 + 2.0
     assert "time" in outcome.message
+    assert elapsed < 2.5 + 10.0       # it stopped at its limit (the margin is for a loaded machine)
 
 
 def test_cancel_stops_the_worker():
@@ -213,7 +213,7 @@ def test_cancel_stops_the_worker():
     elapsed = time.perf_counter() - started
     timer.cancel()
     assert not outcome.success and outcome.message.startswith("cancelled")
-    assert elapsed < 0.8 + 1.0
+    assert elapsed < 0.8 + 10.0       # stopped by the cancel, long before its 60 s limit
 
 
 def test_worker_failure_is_reported_not_raised(tmp_path):

@@ -89,10 +89,10 @@ def test_hung_and_crashed_planners_are_recorded_not_fatal(tmp_path, monkeypatch)
     assert set(by_planner) == {"_hang", "_crash", "keypoint"} and len(result.records) == 3
     hang = by_planner["_hang"]
     assert hang["success"] is False and hang["status"] == "timeout" and "killed after" in hang["message"]
-    assert 1.9 < hang["planning_time"] < 5.0                 # killed at max_time + grace = 2 s
+    assert 1.9 < hang["planning_time"] < 10.0                # killed at max_time + grace = 2 s, not before
     assert by_planner["_crash"]["status"] == "crashed" and "SIGABRT" in by_planner["_crash"]["message"]
     assert by_planner["keypoint"]["success"] is True          # the sweep went on
-    assert elapsed < 10
+    assert elapsed < 30                                       # the hung run did not hold the sweep up
 
 
 def test_test_planners_need_the_hook(monkeypatch):

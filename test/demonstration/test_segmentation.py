@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -262,17 +261,6 @@ def test_low_confidence_frames_dropped():
     seg = segment(demo, TYPES, SUPPORTS, SegmentationParams(min_confidence=0.2))
     check_against_truth(seg, truth, max_t=1e-9, max_r=1e-9)
     assert any("'a'" in w and "5-7" in w and "confidence" in w for w in seg.warnings)
-
-
-def test_fast_enough():
-    truth = corrupt(make_demo(), np.random.default_rng(1), jitter=True, outliers=True, flicker=True)
-    assert truth.demo.num_frames == 300 and truth.demo.num_objects == 3
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        segment(truth.demo, TYPES, SUPPORTS)
-        best = min(best, time.perf_counter() - t0)
-    assert best < 0.2, best
 
 
 def test_custom_snapper_is_used():

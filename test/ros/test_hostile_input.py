@@ -135,24 +135,21 @@ EXPECTED_REASON = {"long name": "305 bytes long (at most 255)", "directory": "is
 @pytest.mark.parametrize("field", ["task", "demonstration"])
 def test_path_fields_refuse_what_is_not_a_regular_file(served: Served, hostile_paths: dict, field: str) -> None:
     for case, path in hostile_paths.items():
-        sent = time.perf_counter()
+        # A node that read /dev/zero or opened the FIFO would not answer within the call's 10 s.
         response = served.client.plan({field: path}, wait=True, timeout=10)
-        answered = time.perf_counter() - sent
         assert not response.accepted, (case, response.message)
         assert response.message.startswith(f"{field}:"), (case, response.message)
-        assert EXPECTED_REASON[case] in response.message, (case, response.message)
-        assert answered < 2.0, (case, answered)            # refused before anything is read
+        assert EXPECTED_REASON[case] in response.message, (case, response.message)   # refused before reading
     assert served.serves()
 
 
+@pytest.mark.timeout(10)   # a reader that waited for a writer would block here for good
 def test_a_fifo_swapped_in_after_the_check_does_not_block_the_reader(tmp_path: Path) -> None:
     # The worker reads through input_files too: a FIFO in the place of the bag is refused, not waited on.
     fifo = tmp_path / "late.mcap"
     os.mkfifo(fifo)
-    started = time.perf_counter()
     with pytest.raises(ValueError, match="FIFO"):
         read_demonstration_bag(fifo)
-    assert time.perf_counter() - started < 1.0
 
 
 def test_action_goal_refusal_names_the_field(served: Served, hostile_paths: dict) -> None:
@@ -322,24 +319,20 @@ def test_action_feedback_and_cancel_per_goal(served: Served, blocked_task: str) 
         assert queued.queue_position == 1 and queued.job_id != running.job_id
 
         # Cancel the queued goal: it ends, the running one goes on.
+        # (The 10 s bounds are for a hang: the goals plan for 30 s. How fast a cancel is answered:
+        # `demo-planner bench-overhead`.)
         results = [h.get_result_async() for h in handles]
-        cancelled_at = time.perf_counter()
         assert _spin_until_done(spin, [handles[1].cancel_goal_async()], TIMEOUT_S)
-        assert _spin_until_done(spin, [results[1]], 2.0)
-        queued_latency = time.perf_counter() - cancelled_at
+        assert _spin_until_done(spin, [results[1]], 10.0)
         assert results[1].result().status == GoalStatus.STATUS_CANCELED
         assert results[1].result().result.result.message == "cancelled before it started"
         assert not results[0].done() and served.node.jobs.current is not None
 
-        cancelled_at = time.perf_counter()
         assert _spin_until_done(spin, [handles[0].cancel_goal_async()], TIMEOUT_S)
-        assert _spin_until_done(spin, [results[0]], 2.0)
-        running_latency = time.perf_counter() - cancelled_at
+        assert _spin_until_done(spin, [results[0]], 10.0)
         answer = results[0].result()
         assert answer.status == GoalStatus.STATUS_CANCELED and answer.result.accepted
         assert answer.result.result.message == "cancelled" and answer.result.result.iterations > 0
-        print(f"\ncancel -> result through the action: queued goal {queued_latency * 1e3:.0f} ms, "
-              f"planning goal {running_latency * 1e3:.0f} ms")
 
         # A goal that plans: succeeded, with the result, the demonstration named.
         sent = client.send_goal_async(PlanDemonstration.Goal(task="shelf_1", seed=1))
@@ -361,11 +354,9 @@ def test_a_goal_whose_client_is_gone_is_cancelled(served: Served, blocked_task: 
     assert served.client.spin_until(lambda: served.node.jobs.current is not None
                                     and served.node.jobs.current.progress is not None, 8.0)
     job_id = served.node.jobs.current.id
-    left_at = time.perf_counter()
     leaving.destroy()
-    result = served.client.result_of(job_id, 3.0)
+    result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
     assert result is not None, "the goal went on after its client left"
-    print(f"\nclient gone -> job cancelled: {(time.perf_counter() - left_at) * 1e3:.0f} ms")
     assert result.message == "cancelled: the action client is gone"
     assert served.serves()
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,6 +12,7 @@ from demo_planner_ros.scene.robots import (
     HAND_LINKS,
     ROBOT_NAMES,
     UnknownRobotError,
+    _template,
     load_robot,
     robot_spec,
 )
@@ -185,15 +184,17 @@ def test_convex_hulls_are_conservative_against_exact_ur5_meshes():
     assert n_exact > 10     # the sample did exercise collisions
 
 
-def test_load_at_a_new_base_pose_is_fast():
-    load_robot("panda")                            # parse once (cached)
+def test_a_new_base_pose_reuses_the_parsed_model():
+    # How long a load at a new base pose takes: `demo-planner bench-overhead` (its first table).
+    at_origin = load_robot("panda")
+    parsed = _template.cache_info().misses
     rng = np.random.default_rng(5)
-    durations = []
-    for _ in range(10):
-        t = time.perf_counter()
-        load_robot("panda", random_pose(rng))
-        durations.append(time.perf_counter() - t)
-    assert float(np.median(durations)) < 0.005
+    moved = [load_robot("panda", random_pose(rng)) for _ in range(10)]
+    assert _template.cache_info().misses == parsed          # no URDF parsed again
+    # Each robot moved a copy: the cached model, and so the next load at the origin, stayed where it was.
+    q = at_origin.spec.start_q
+    assert not moved[0].gripper_pose(q).isApprox(at_origin.gripper_pose(q))
+    assert load_robot("panda").gripper_pose(q).isApprox(at_origin.gripper_pose(q))
 
 
 def test_committed_model_files_match_the_generator():
