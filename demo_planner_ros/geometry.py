@@ -27,12 +27,6 @@ def quat_xyzw_to_matrix(quat_xyzw: Sequence[float]) -> np.ndarray:
     return pin.Quaternion(w, x, y, z).toRotationMatrix()
 
 
-def quat_wxyz_to_xyzw(quat_wxyz: Sequence[float]) -> list[float]:
-    """Reorder a scalar-first quaternion (SRDF `<position>` text form) to ROS order."""
-    w, x, y, z = quat_wxyz
-    return [float(x), float(y), float(z), float(w)]
-
-
 def checked_quaternion(quat_xyzw: Sequence[float], what: str = "pose") -> np.ndarray:
     """Return the normalized quaternion, or raise PoseError if it is NaN or far from unit norm."""
     q = np.asarray(quat_xyzw, dtype=float)

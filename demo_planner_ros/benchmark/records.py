@@ -134,10 +134,6 @@ class ResultsWriter:
         self._file.flush()
         os.fsync(self._file.fileno())
 
-    def write_all(self, records: Iterable[dict[str, Any]]) -> None:
-        for r in records:
-            self.write(r)
-
     def close(self) -> None:
         self._file.close()
 

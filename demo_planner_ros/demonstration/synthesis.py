@@ -153,10 +153,6 @@ class Synthesis:
     carries: list[CarryReport]
     drives: list[DriveReport] = field(default_factory=list)
 
-    @property
-    def samples_checked(self) -> int:
-        return sum(c.check.samples for c in self.carries)
-
 
 # ------------------------------------------------------------------------------------ quaternions
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -118,9 +118,6 @@ class Forest:
     def same_tree(self, a: int, b: int) -> bool:
         return self.root(a) == self.root(b)
 
-    def state_count(self, state: int) -> int:
-        return self._by_state[state].count
-
     def states_with_nodes(self) -> list[int]:
         return [s for s in range(self.num_states) if self._by_state[s].count]
 

@@ -16,7 +16,7 @@ from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateVali
 from demo_planner_ros.scene.furniture import make_furniture, robot_base_box
 from demo_planner_ros.scene.objects import object_type, usable_handles
 from demo_planner_ros.scene.robots import Robot, load_robot
-from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError, load_task
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType
 
 
@@ -178,13 +178,3 @@ class Scene:
         return StateValidityChecker(
             self.robot.model, self.robot.collision_model, self.robot.base_geometry_ids,
             self._furniture_bodies, objects, num_threads=self.num_threads)
-
-    def configuration_collisions(self, stage_index: int, q: np.ndarray,
-                                 grasp: Grasp | None = None) -> list[tuple[str, str]]:
-        return self.checker(stage_index, grasp).collisions(q)
-
-
-def load_scene(task: str | Task, robot: str | None = None, robot_pose_id: int = 0,
-               num_threads: int = 1) -> Scene:
-    task_obj = task if isinstance(task, Task) else load_task(task)
-    return Scene(task_obj, robot, robot_pose_id, num_threads)

@@ -31,8 +31,6 @@ from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 
-TASK_IDS = ["cracker_box"]
-
 
 def _frame(**overrides) -> DemoFrameData:
     values = dict(stamp=12.345678901, frame_id="world", object_ids=["cracker_box", "sugar_box"],
