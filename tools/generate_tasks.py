@@ -18,7 +18,8 @@ from demo_planner_ros.geometry import pose_to_dict
 from demo_planner_ros.scene.task import dump_yaml
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.geometry import points_in_polygon_2d
-from demo_planner_ros.scene.objects import object_type, rest_pose_on_surface
+from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.placement import rest_pose_on_surface
 
 ROOT = Path(__file__).resolve().parents[1]
 BOTTOM_FACE = {"YCBV_02": 2, "YCBV_03": 2, "YCBV_05": 0, "YCBV_12": 0}

@@ -494,7 +494,7 @@ def tray_calibration(recording: GtampRecording, runs: Sequence[GraspRun], types:
     grasp, settle frames left out) are centred on the platform surface (the centre of their bounding
     box on the surface's centre), with their lowest contact point DEFAULT_GAP above it (median over
     those frames). None when no object rests between two of its grasps (nothing rides on it)."""
-    from demo_planner_ros.scene.objects import DEFAULT_GAP
+    from demo_planner_ros.scene.placement import DEFAULT_GAP
 
     surface = _platform_surface()
     polygon = np.concatenate(surface.polygons)
@@ -556,7 +556,7 @@ def _demonstration(recording: GtampRecording, names: list[str], task_name: str,
 
 def _placed_match(obj: ObjectType, pose: pin.SE3, supports: Mapping[str, Sequence[ContactSurface]]):
     """(the first support match that passes the benchmark's placement test or None, the best match)."""
-    from demo_planner_ros.scene.objects import find_supports
+    from demo_planner_ros.scene.placement import find_supports
 
     matches = find_supports(obj, pose, supports) if supports else []
     placed = next((m for m in matches if m.placed), None)

@@ -13,7 +13,7 @@ its rule, the waypoint and the object:
 - collision (rule 4): every checked configuration is collision-free, with no exemption: not the
   held object against the hand, not a resting object against its support;
 - grasped or placed (rule 5): every object is grasped (gripper on a usable handle, |log6| < 1e-3)
-  or placed (benchmark placement test, objects.is_placed) at every checked configuration;
+  or placed (benchmark placement test, placement.is_placed) at every checked configuration;
 - placed objects do not move (rule 6, its intent rather than its code): an object resting in both
   of two consecutive samples does not move (relative to its support when it rides on the robot).
 
@@ -35,7 +35,7 @@ import pinocchio as pin
 from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.scene.collision import interpolate
-from demo_planner_ros.scene.objects import placement_error, support_set
+from demo_planner_ros.scene.placement import placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 

@@ -104,7 +104,7 @@ class StateValidityChecker:
 
     Nothing is exempt, as in the benchmark's checker (facts 7.1): a held object is checked against
     the hand and the fingers (they stay open around it), a resting object against its support
-    (placements float 1 mm above it, objects.DEFAULT_GAP). Only the fixed robot base is not checked
+    (placements float 1 mm above it, placement.DEFAULT_GAP). Only the fixed robot base is not checked
     against furniture, and robot self-pairs follow the SRDF.
     """
 

@@ -28,7 +28,8 @@ from demo_planner_ros.demonstration.gtamp_import import (  # noqa: E402
 )
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag  # noqa: E402
 from demo_planner_ros.geometry import se3_from_xyz_quat  # noqa: E402
-from demo_planner_ros.scene.objects import object_type, snap_details  # noqa: E402
+from demo_planner_ros.scene.objects import object_type  # noqa: E402
+from demo_planner_ros.scene.placement import snap_details  # noqa: E402
 from demo_planner_ros.scene.robots import robot_spec  # noqa: E402
 from demo_planner_ros.scene.scene import Scene  # noqa: E402
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task  # noqa: E402

@@ -21,7 +21,7 @@ from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.demonstration.segmentation import DemonstrationError, SegmentationParams
 from demo_planner_ros.geometry import se3_from_matrix
 from demo_planner_ros.planning.problem import build_problem
-from demo_planner_ros.scene.objects import is_placed
+from demo_planner_ros.scene.placement import is_placed
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task
 

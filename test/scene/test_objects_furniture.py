@@ -1,4 +1,5 @@
-"""Object types, resting helpers and furniture geometry against the benchmark facts sheet (4, 5)."""
+"""Object types and furniture geometry against the benchmark facts sheet (4, 5); how objects rest on
+supports is test_placement.py."""
 
 import math
 
@@ -9,12 +10,8 @@ import pytest
 from demo_planner_ros.geometry import polygon_normal
 from demo_planner_ros.scene.furniture import (
     make_furniture, robot_base_box, shelf, table, tunnel)
-from demo_planner_ros.scene.objects import (
-    HOLD_MARGIN, PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, grasp_width, is_placed, object_type,
-    ordered_outward, placement_error, rest_pose_on_surface, resting_faces, snap_details,
-    snap_to_surface, support_set, usable_handles)
 from demo_planner_ros.scene.object_models import convex_model
-from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
+from demo_planner_ros.scene.objects import HOLD_MARGIN, grasp_width, object_type, usable_handles
 
 YCBV = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12")
 ALL_IDS = (*YCBV, "CUBOID_0.05_0.1_0.2", "cuboid_0.1_0.2_0.8")
@@ -144,139 +141,6 @@ def test_listed_clockwise_polygon_is_reordered():
     bottom = object_type("YCBV_12").contact.polygons[0]
     assert polygon_normal(bottom)[2] < -0.999
     np.testing.assert_allclose(bottom[0], [0.048, 0.032, -0.126])
-
-
-def test_resting_faces():
-    faces = resting_faces(object_type("YCBV_02"))
-    assert len(faces) == 6
-    bottom = [i for i, f in enumerate(faces) if f.normal[2] < -0.99]
-    assert len(bottom) == 1 and faces[bottom[0]].offset == pytest.approx(0.107)
-    assert face_box_clearance(object_type("YCBV_02"), bottom[0]) == pytest.approx(0.107 - 0.106743, abs=1e-8)
-    # The sugar-box corners are a rough fit, but none lies inside the mesh's hull: the model clears
-    # the support on every face (the old box of the mesh extents went 7.7 mm into it on face 0).
-    sugar = object_type("YCBV_03")
-    assert all(face_box_clearance(sugar, i) > 0 for i in range(6))
-
-
-# ---------------------------------------------------------------------------------- placement
-@pytest.mark.parametrize("tid", ALL_IDS)
-def test_rest_pose_then_placement_test_says_placed(tid):
-    obj = object_type(tid)
-    polygon = TABLE.surfaces[0].polygons[0]
-    for face_index in range(len(obj.contact.polygons)):
-        pose = rest_pose_on_surface(obj, face_index, polygon, (0.25, -0.1), yaw=0.7)
-        match = placement_error(obj, pose, [TABLE])
-        assert match is not None and match.placed, (tid, face_index, match)
-        assert match.face_index == face_index and match.support == "table"
-        face = resting_faces(obj)[face_index]
-        if face_spread(face) < 0.0009:
-            assert match.min_height == pytest.approx(0.001, abs=1e-12)
-        else:  # sugar-box top face, twisted by 2.0 mm: centred in the 2.1 mm band
-            assert tid == "YCBV_03" and face_spread(face) == pytest.approx(0.001995, abs=1e-6)
-            assert match.min_height == pytest.approx((-0.0001 + 0.002 - face_spread(face)) / 2, abs=1e-12)
-        assert match.max_height < PLACEMENT_MAX_HEIGHT
-        # The origin sits over the requested point, the face points down.
-        np.testing.assert_allclose(pose.translation[:2], [0.25, -0.1], atol=1e-12)
-        np.testing.assert_allclose(pose.rotation @ face.normal, [0, 0, -1], atol=1e-12)
-
-
-def test_rest_pose_yaw_and_tilted_support():
-    obj = object_type("YCBV_02")
-    flat = TABLE.surfaces[0].polygons[0]
-    pose = rest_pose_on_surface(obj, 2, flat, (0.3, -0.2), yaw=0.0)
-    np.testing.assert_allclose(pose.rotation, np.eye(3), atol=1e-12)  # bottom face, yaw 0: upright
-    assert pose.translation[2] == pytest.approx(0.75 + 0.107 + 0.001)
-    # A support tilted by 10 degrees about x.
-    tilt = pin.SE3(pin.exp3(np.array([math.radians(10), 0, 0])), np.array([0, 0, 0.5]))
-    ramp = ContactSurface("ramp", (np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0.0)]),)).in_frame(tilt)
-    for face_index in range(6):
-        pose = rest_pose_on_surface(obj, face_index, ramp.polygons[0], (0.1, 0.05), yaw=-1.0)
-        match = placement_error(obj, pose, [ramp])
-        assert match.placed and match.min_height == pytest.approx(0.001, abs=1e-12)
-    with pytest.raises(ValueError):
-        rest_pose_on_surface(obj, 6, flat, (0, 0), 0)
-
-
-def test_placement_rejects_floating_penetrating_and_off_surface():
-    obj = object_type("YCBV_05")
-    polygon = TABLE.surfaces[0].polygons[0]
-    pose = rest_pose_on_surface(obj, 0, polygon, (0.3, -0.2), yaw=0.0)
-    up = pin.SE3(np.eye(3), np.array([0, 0, 0.0015]))
-    assert not is_placed(obj, up * pose, [TABLE])   # 2.5 mm above
-    down = pin.SE3(np.eye(3), np.array([0, 0, -0.0012]))
-    assert not is_placed(obj, down * pose, [TABLE])  # 0.2 mm into the table
-    far = rest_pose_on_surface(obj, 0, polygon, (3.0, 0.0), yaw=0.0)
-    assert placement_error(obj, far, [TABLE]) is None  # not over the table at all
-
-
-def test_snap_back_from_above_and_refuse_far():
-    obj = object_type("YCBV_02")
-    polygon = TABLE.surfaces[0].polygons[0]
-    exact = rest_pose_on_surface(obj, 2, polygon, (0.1, 0.2), yaw=0.3)
-    high = pin.SE3(np.eye(3), np.array([0, 0, 0.01])) * exact
-    snapped = snap_to_surface(obj, high, [TABLE])
-    assert snapped is not None
-    assert np.abs(snapped.translation - exact.translation).max() < 1e-4
-    assert np.abs(snapped.rotation - exact.rotation).max() < 1e-9
-    assert is_placed(obj, snapped, [TABLE])
-    assert snap_to_surface(obj, pin.SE3(np.eye(3), np.array([0, 0, 0.05])) * exact, [TABLE]) is None
-    assert snap_to_surface(obj, pin.SE3(np.eye(3), np.array([0, 0, -0.02])) * exact, [TABLE]) is not None
-    prebuilt = support_set([TABLE])
-    assert np.allclose(snap_to_surface(obj, high, prebuilt).translation, snapped.translation)
-    # An already placed pose is kept bit-identical.
-    assert snap_to_surface(obj, exact, {"table": TABLE.surfaces}) is exact
-
-
-def test_snap_tilted_noisy_and_over_the_edge():
-    obj = object_type("YCBV_12")
-    polygon = TABLE.surfaces[0].polygons[0]
-    exact = rest_pose_on_surface(obj, 0, polygon, (0.3, -0.2), yaw=0.0)
-    noisy = pin.SE3(pin.exp3(np.array([0.08, -0.05, 0.0])), np.array([0.002, -0.001, -0.004])) * exact
-    result = snap_details(obj, noisy, [TABLE])
-    assert result is not None and result.match.placed and result.rotation == pytest.approx(0.0943, abs=1e-3)
-    assert is_placed(obj, result.pose, [TABLE])
-    # Hanging 1 cm over the table's +x edge (table yawed 0.4 rad): pushed back inside.
-    r = TABLE.pose.rotation
-    edge = TABLE.pose.translation + r @ np.array([0.75, 0, 0])
-    over = rest_pose_on_surface(obj, 0, polygon, edge[:2] - r[:2, 0] * (0.048 - 0.01), yaw=0.4)
-    assert placement_error(obj, over, [TABLE]) is None
-    pushed = snap_to_surface(obj, over, [TABLE])
-    assert pushed is not None and is_placed(obj, pushed, [TABLE])
-    assert 0.0099 < np.linalg.norm(pushed.translation - over.translation) < 0.0101
-
-
-def test_snap_chooses_the_nearest_shelf_board_and_skips_penetrating_faces():
-    sh = shelf("shelf", _yaw_pose(1.0, 0.0, 1.3, math.pi), True)
-    obj = object_type("YCBV_02")
-    inside = sh.surfaces[1].polygons[1]
-    exact = rest_pose_on_surface(obj, 2, inside, (1.0, 0.3), yaw=0.0)
-    high = pin.SE3(np.eye(3), np.array([0, 0, 0.008])) * exact
-    result = snap_details(obj, high, [TABLE, sh])
-    assert (result.match.support, result.match.surface_name) == ("shelf", "inside_shelf_surface")
-    assert result.match.polygon_index == 1
-    assert pytest.approx(1.3 - 0.355 + 0.108, abs=1e-9) == result.pose.translation[2]
-    # An object whose collision box is 1 cm wider than its contact corners would sink 5 mm.
-    corners = np.array([(x, y, z) for x in (1, -1) for y in (1, -1) for z in (1, -1)]) * 0.045
-    fat = ObjectType("fat", (Shape("base_link", "box", (0.1, 0.1, 0.1)),), (),
-                     ContactSurface("fat_surface", tuple(ordered_outward(corners[list(f)], (0, 0, 0)) for f in (
-                         (0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)))),
-                     (0.05, 0.05, 0.05))
-    rest = rest_pose_on_surface(fat, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
-    assert snap_to_surface(fat, rest, [TABLE]) is None
-    assert snap_to_surface(fat, rest, [TABLE], max_penetration=0.01) is rest
-    # The sugar box's rough side corners used to make its box sink 7 mm; its hull clears the table.
-    sugar = object_type("YCBV_03")
-    side = rest_pose_on_surface(sugar, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
-    assert snap_to_surface(sugar, side, [TABLE]) is side
-
-
-def test_find_supports_lists_stacked_boards():
-    sh = shelf("shelf", _yaw_pose(0.0, 0.0, 1.3, 0.0), True)
-    obj = object_type("YCBV_05")
-    pose = rest_pose_on_surface(obj, 0, sh.surfaces[0].polygons[0], (0.0, 0.3), 0.0)
-    matches = find_supports(obj, pose, [sh])
-    assert [m.surface_name for m in matches] == ["top_shelf_surface", "inside_shelf_surface"]
-    assert matches[0].placed and not matches[1].placed
 
 
 # ---------------------------------------------------------------------------------- furniture
