@@ -25,8 +25,9 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import (QUAT_NORM_TOLERANCE, minimal_rotation, points_in_polygon_2d,
-                                       polygon_normal)
+from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
+from demo_planner_ros.scene.placement import (DEFAULT_GAP, SNAP_MAX_DISTANCE, SupportPolygon, no_support_reason,
+                                              snap_details, support_set)
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 # A snapper maps (object id, rough world pose) to (snapped pose, support surface name), or None.
@@ -162,109 +163,24 @@ def robust_pose(translations: np.ndarray, rotations: np.ndarray, k: float = 3.0
     return translations[inliers].mean(axis=0), project_to_so3(rotations[inliers].sum(axis=0)), inliers
 
 
-@dataclass(frozen=True)
-class _SupportPlane:
-    name: str
-    normal: np.ndarray  # unit, world
-    origin: np.ndarray  # a point of the plane
-    basis: np.ndarray  # (2, 3) in-plane axes
-    polygon_2d: np.ndarray  # (k, 2)
-
-
-def _support_planes(supports: Sequence[ContactSurface]) -> list[_SupportPlane]:
-    planes = []
-    for surface in supports:
-        for polygon in surface.polygons:
-            polygon = np.asarray(polygon, dtype=float)
-            normal = polygon_normal(polygon)
-            u = np.cross(normal, [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [1.0, 0.0, 0.0])
-            u /= np.linalg.norm(u)
-            basis = np.stack([u, np.cross(normal, u)])
-            origin = polygon.mean(axis=0)
-            planes.append(_SupportPlane(surface.name, normal, origin, basis, (polygon - origin) @ basis.T))
-    return planes
-
-
-def _object_faces(object_type: ObjectType) -> tuple[list[np.ndarray], np.ndarray]:
-    """Contact faces (object frame) and their outward unit normals (f, 3)."""
-    faces = [np.asarray(p, dtype=float) for p in object_type.contact.polygons]
-    if not faces:
-        raise ValueError(f"object type {object_type.type_id} has no contact faces")
-    return faces, np.array([polygon_normal(f) for f in faces])
-
-
-def _snap_candidates(faces: list[np.ndarray], normals: np.ndarray, planes: list[_SupportPlane],
-                     pose: pin.SE3, gap: float, max_distance: float
-                     ) -> list[tuple[float, pin.SE3, str]]:
-    """(|height| of the lowest face vertex, snapped pose, support name) for every support that fits."""
-    rotation, position = pose.rotation, pose.translation
-    world_normals = normals @ rotation.T
-    out = []
-    for plane in planes:
-        f = int(np.argmin(world_normals @ plane.normal))  # the face most nearly facing the plane
-        height = float(np.min((position + faces[f] @ rotation.T - plane.origin) @ plane.normal))
-        if abs(height) > max_distance:
-            continue
-        # Rotate about the object origin (keeps its xy) so the face lies parallel to the plane, then
-        # slide along the normal so its lowest vertex sits `gap` above.
-        new_rotation = minimal_rotation(world_normals[f], -plane.normal) @ rotation
-        vertices = position + faces[f] @ new_rotation.T
-        lift = gap - float(np.min((vertices - plane.origin) @ plane.normal))
-        vertices = vertices + lift * plane.normal
-        if not points_in_polygon_2d((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all():
-            continue
-        out.append((abs(height), pin.SE3(new_rotation, position + lift * plane.normal), plane.name))
-    return out
-
-
-def snap_to_support(object_type: ObjectType, pose: pin.SE3, supports: Sequence[ContactSurface],
-                    gap: float = 0.001, max_distance: float = 0.03) -> tuple[pin.SE3, str] | None:
-    """Put the object's face most nearly facing down onto the support plane nearest below/near it.
-
-    The face is made exactly parallel to the plane by the smallest rotation (yaw is kept), its lowest
-    vertex ends `gap` above the plane, and the object origin keeps its position in the plane. Only
-    supports within `max_distance` whose polygon contains the snapped face's projected vertices count.
-    Returns (snapped pose, support surface name) or None.
-    """
-    faces, normals = _object_faces(object_type)
-    candidates = _snap_candidates(faces, normals, _support_planes(supports), pose, gap, max_distance)
-    if not candidates:
-        return None
-    _, snapped, name = min(candidates, key=lambda c: c[0])
-    return snapped, name
-
-
 def make_snapper(object_types: dict[str, ObjectType], supports: Sequence[ContactSurface],
-                 gap: float = 0.001, max_distance: float = 0.03) -> Snapper:
-    """`snap_to_support` bound to a scene, with faces and planes precomputed."""
-    planes = _support_planes(supports)
-    face_cache = {oid: _object_faces(t) for oid, t in object_types.items()}
+                 gap: float = DEFAULT_GAP, max_distance: float = SNAP_MAX_DISTANCE) -> Snapper:
+    """`placement.snap_details` bound to a scene (support planes built once): the resting pose
+    nearest the estimate and the name of the surface it rests on."""
+    planes = support_set(list(supports))
 
     def snap(object_id: str, pose: pin.SE3) -> tuple[pin.SE3, str] | None:
-        faces, normals = face_cache[object_id]
-        candidates = _snap_candidates(faces, normals, planes, pose, gap, max_distance)
-        if not candidates:
-            return None
-        _, snapped, name = min(candidates, key=lambda c: c[0])
-        return snapped, name
+        result = snap_details(object_types[object_id], pose, planes, max_distance=max_distance, gap=gap)
+        return None if result is None else (result.pose, result.match.surface_name)
 
     return snap
 
 
-def _no_support_reason(object_type: ObjectType, pose: pin.SE3, supports: Sequence[ContactSurface]) -> str:
-    """Why nothing supports the object: nearest plane under its lowest face, or no polygon around it."""
-    faces, normals = _object_faces(object_type)
-    best = None
-    for plane in _support_planes(supports):
-        f = int(np.argmin((normals @ pose.rotation.T) @ plane.normal))
-        vertices = pose.translation + faces[f] @ pose.rotation.T
-        inside = points_in_polygon_2d((vertices - plane.origin) @ plane.basis.T, plane.polygon_2d).all()
-        height = float(np.min((vertices - plane.origin) @ plane.normal))
-        if inside and (best is None or abs(height) < abs(best[1])):
-            best = (plane.name, height)
-    if best is None:
-        return "no support polygon lies under its lowest face"
-    return f"nearest support under it is '{best[0]}', {100 * best[1]:+.1f} cm from its lowest face"
+def _reach(object_type: ObjectType) -> float:
+    """Farthest contact point from the object origin (m)."""
+    if not object_type.contact.polygons:
+        raise ValueError(f"object type {object_type.type_id} has no contact faces")
+    return float(np.linalg.norm(np.concatenate(object_type.contact.polygons), axis=1).max())
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -451,7 +367,7 @@ class _MovingSupport:
     id: str
     row: int
     surface: ContactSurface  # named "<id>/<surface name>", own frame
-    plane: _SupportPlane
+    plane: SupportPolygon  # its first polygon, own frame
     translations: np.ndarray  # (T, 3) world
     rotations: np.ndarray  # (T, 3, 3) world
     valid: np.ndarray  # (T,)
@@ -528,8 +444,7 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                               params)
     intervals = _grasp_intervals(ids, demo.grasped[rows], times, params, warnings)
     last_frame = demo.num_frames - 1
-    reach = {oid: max(float(np.linalg.norm(f, axis=1).max()) for f in _object_faces(object_types[oid])[0])
-             for oid in ids}
+    reach = {oid: _reach(object_types[oid]) for oid in ids}
 
     # Resting poses: per object, one estimate per span between its own grasps.
     rest: dict[str, list[tuple[pin.SE3, str, str | None]]] = {}
@@ -603,7 +518,7 @@ def _moving_supports(demo: Demonstration, surfaces: Mapping[str, ContactSurface]
         named = ContactSurface(f"{m}/{surface.name}", surface.polygons)
         rotations = np.tile(np.eye(3), (demo.num_frames, 1, 1))
         rotations[valid[row]] = quats_to_matrices(poses[row, valid[row], 3:])
-        out.append(_MovingSupport(m, row, named, _support_planes([named])[0], poses[row, :, :3], rotations,
+        out.append(_MovingSupport(m, row, named, support_set([named]).polygons[0], poses[row, :, :3], rotations,
                                   valid[row], make_snapper(object_types, [named], params.gap,
                                                            params.support_distance)))
     return out
@@ -636,9 +551,8 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
         frames, r_m = settled[keep], m.rotations[settled[keep]]
         rel_t = np.einsum("kji,kj->ki", r_m, world_t[keep] - m.translations[frames])  # R^T (p - t)
         rel_r = np.einsum("kji,kjl->kil", r_m, world_r[keep])
-        d = rel_t - m.plane.origin
-        height = d @ m.plane.normal
-        inside = points_in_polygon_2d(d @ m.plane.basis.T, m.plane.polygon_2d) & \
+        height = m.plane.heights(rel_t)
+        inside = m.plane.inside(rel_t) & \
             (height >= -params.support_distance) & (height <= reach + params.support_distance)
         if inside.sum() < max(3, 0.5 * settled.size):
             continue
@@ -671,7 +585,7 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
             p = estimate.translation
             reasons.append(f"at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}){where} has no support surface within "
                            f"{100 * params.support_distance:.0f} cm: "
-                           f"{_no_support_reason(object_type, estimate, surfaces)}")
+                           f"{no_support_reason(object_type, estimate, surfaces)}")
         raise DemonstrationError(f"object '{oid}' resting in frames {span[0]}-{span[1]} " + "; or ".join(reasons))
     frame, estimate, (pose, name) = min(
         fits, key=lambda r: float(np.linalg.norm(r[2][0].translation - r[1].translation)))

@@ -1,5 +1,9 @@
 """Objects resting on support surfaces: the benchmark's placement test, rest poses and snapping.
 
+The one place that decides whether an object rests on a support and that puts it onto one; the
+segmentation, the GuidedTAMPBenchmark importer, the demonstration synthesizer and the path
+validation all go through it.
+
 The benchmark's rule (facts sheet 7.3): a face of the object's contact (any face: orientation is
 not checked) rests on a support polygon when every vertex projects inside the polygon (closed test)
 and sits at a signed height d above its plane with PLACEMENT_MIN_HEIGHT < d < PLACEMENT_MAX_HEIGHT
@@ -8,8 +12,8 @@ support each other.
 
 - `find_supports` / `placement_error` / `is_placed` evaluate the rule;
 - `rest_pose_on_surface` builds a pose resting on a given face;
-- `snap_details` / `snap_to_surface` repair a near-resting pose (a demonstration frame, a
-  hand-written task pose).
+- `snap_details` / `snap_to_surface` put a near-resting pose (a pose estimate, a hand-written task
+  pose) exactly onto the nearest support; `no_support_reason` says why nothing supports a pose.
 
 The benchmark's contact points lie just outside its meshes (0.01-0.7 mm; the sugar box's 03
 corners, a rough fit, up to 2.3 mm), so on every face the collision hull stays above the support:
@@ -34,7 +38,7 @@ from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, ObjectT
 PLACEMENT_MIN_HEIGHT = -0.0001    # strict bounds of the benchmark placement test (facts 7.3)
 PLACEMENT_MAX_HEIGHT = 0.002
 DEFAULT_GAP = 0.001               # benchmark subgoals put the lowest contact point 1.0-1.2 mm up
-SNAP_MAX_DISTANCE = 0.03
+SNAP_MAX_DISTANCE = 0.03          # m the object origin may move (along the normal and in the plane)
 SNAP_MAX_ANGLE = 0.5              # rad between the face normal and straight down
 SNAP_MAX_PENETRATION = 5e-4       # collision shapes may dip this far under the support plane
 _UP = np.array([0.0, 0.0, 1.0])
@@ -278,6 +282,25 @@ def is_placed(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike) -> b
     return m is not None and m.placed
 
 
+def no_support_reason(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike) -> str:
+    """Why nothing supports the object: the nearest plane under its face most nearly facing down
+    (per plane), or that no polygon lies under that face."""
+    faces = resting_faces(obj)
+    if not faces:
+        return f"object type {obj.type_id} has no contact faces"
+    normals = np.array([face.normal for face in faces]) @ pose.rotation.T  # world
+    best = None
+    for sp in _support_polygons(surfaces_world):
+        f = int(np.argmin(normals @ sp.normal))
+        vertices = pose.translation + faces[f].polygon @ pose.rotation.T
+        height = float(sp.heights(vertices).min())
+        if sp.inside(vertices).all() and (best is None or abs(height) < abs(best[1])):
+            best = (sp.surface_name, height)
+    if best is None:
+        return "no support polygon lies under its lowest face"
+    return f"nearest support under it is '{best[0]}', {100 * best[1]:+.1f} cm from its lowest face"
+
+
 # ------------------------------------------------------------------------------------ rest poses
 def rest_pose_on_surface(obj: ObjectType, face_index: int, surface_polygon_world: np.ndarray,
                          xy: Sequence[float], yaw: float, gap: float = DEFAULT_GAP) -> pin.SE3:
@@ -310,7 +333,7 @@ def rest_pose_on_surface(obj: ObjectType, face_index: int, surface_polygon_world
 class SnapResult:
     pose: pin.SE3
     match: SupportMatch
-    displacement: float   # m, how far the face moved (normal and in-plane)
+    displacement: float   # m, how far the object origin moved (along the normal and in the plane)
     rotation: float       # rad, tilt correction applied
 
 
@@ -332,61 +355,9 @@ def _push_inside(points_2d: np.ndarray, polygon_2d: np.ndarray, iterations: int 
     return shift
 
 
-def snap_details(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike,
-                 max_distance: float = SNAP_MAX_DISTANCE, max_angle: float = SNAP_MAX_ANGLE,
-                 gap: float = DEFAULT_GAP, max_penetration: float = SNAP_MAX_PENETRATION,
-                 keep_placed: bool = True) -> SnapResult | None:
-    """Move a near-resting pose exactly onto the best support (see `snap_to_surface`)."""
-    surfaces_world = support_set(surfaces_world)
-    if keep_placed:
-        for m in find_supports(obj, pose, surfaces_world):
-            if m.placed and _no_penetration(obj, pose, m, surfaces_world, max_penetration):
-                return SnapResult(pose, m, 0.0, 0.0)
-    best: tuple[float, SnapResult] | None = None
-    faces = resting_faces(obj)
-    for sp in _support_polygons(surfaces_world):
-        if sp.normal[2] < 1e-6:
-            continue  # a support facing down or sideways holds nothing
-        for fi, face in enumerate(faces):
-            normal_w = pose.rotation @ face.normal
-            angle = math.acos(float(np.clip(-np.dot(normal_w, sp.normal), -1.0, 1.0)))
-            if angle > max_angle:
-                continue
-            # Tilt about the face centroid until the face looks straight down.
-            pivot = pose.act(face.polygon.mean(axis=0))
-            correction = minimal_rotation(normal_w, -sp.normal, sp.u)
-            rotation = correction @ pose.rotation
-            translation = correction @ (pose.translation - pivot) + pivot
-            verts = (rotation @ face.polygon.T).T + translation
-            along = _lowest_height(face, gap) - float(sp.heights(verts).min())
-            verts = verts + along * sp.normal
-            shift_2d = _push_inside(sp.in_plane(verts), sp.polygon_2d)
-            shift = along * sp.normal + shift_2d[0] * sp.u + shift_2d[1] * sp.v
-            displacement = float(np.linalg.norm(shift))
-            if displacement > max_distance:
-                continue
-            candidate = pin.SE3(rotation, translation + shift)
-            verts = verts + shift_2d[0] * sp.u + shift_2d[1] * sp.v
-            d = sp.heights(verts)
-            match = SupportMatch(sp.support, sp.surface_name, sp.index, fi, float(d.min()), float(d.max()))
-            if not (sp.inside(verts).all() and match.placed):
-                continue
-            if not _no_penetration(obj, candidate, match, surfaces_world, max_penetration, sp):
-                continue
-            cost = displacement + 0.05 * angle  # prefer small moves; tilt weighs 5 cm/rad
-            if best is None or cost < best[0]:
-                best = (cost, SnapResult(candidate, match, displacement, angle))
-    return None if best is None else best[1]
-
-
-def _no_penetration(obj: ObjectType, pose: pin.SE3, match: SupportMatch, surfaces_world: SurfacesLike,
-                    max_penetration: float, plane: SupportPolygon | None = None) -> bool:
+def _no_penetration(obj: ObjectType, pose: pin.SE3, plane: SupportPolygon, max_penetration: float) -> bool:
     """No contact vertex under the band and no collision shape deeper than `max_penetration`
-    below the support plane of `match`."""
-    if plane is None:
-        plane = next(sp for sp in _support_polygons(surfaces_world)
-                     if (sp.support, sp.surface_name, sp.index) ==
-                     (match.support, match.surface_name, match.polygon_index))
+    below the support plane."""
     verts = np.concatenate(_world_faces(obj, pose))
     if plane.heights(verts).min() <= PLACEMENT_MIN_HEIGHT:
         return False
@@ -394,21 +365,69 @@ def _no_penetration(obj: ObjectType, pose: pin.SE3, match: SupportMatch, surface
     return lo - float(np.dot(plane.origin, plane.normal)) >= -max_penetration
 
 
+def snap_details(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike,
+                 max_distance: float = SNAP_MAX_DISTANCE, max_angle: float = SNAP_MAX_ANGLE,
+                 gap: float = DEFAULT_GAP, max_penetration: float = SNAP_MAX_PENETRATION,
+                 keep_placed: bool = False) -> SnapResult | None:
+    """The resting pose nearest `pose`, with what it rests on, or None if no support is in reach.
+
+    For every upward support polygon and every object face within `max_angle` of facing straight
+    down onto it: turn the object about its origin by the smallest rotation that lays the face
+    parallel to the plane (the origin keeps its place, yaw is kept), move it along the normal so
+    the face's lowest vertex is `gap` above the plane (lower for a twisted face that would leave
+    the band: the sugar-box top), and shift it in the plane if needed so that the face lies
+    inside the polygon. Turning about the origin is right for a pose estimate, whose rotation
+    error is about the object's own origin: its position is the better-known part. Candidates
+    that move the origin more than `max_distance`, fail the placement test, or make the collision
+    shapes penetrate the plane by more than `max_penetration` are dropped; the cheapest remaining
+    one (distance + 5 cm/rad of tilt) wins. With `keep_placed`, a pose that already passes the
+    placement test (and does not penetrate) is returned unchanged (exact poses stay
+    bit-identical).
+    """
+    supports = support_set(surfaces_world)
+    if keep_placed:
+        for m in find_supports(obj, pose, supports):
+            plane = next(sp for sp in supports.polygons if (sp.support, sp.surface_name, sp.index) ==
+                         (m.support, m.surface_name, m.polygon_index))
+            if m.placed and _no_penetration(obj, pose, plane, max_penetration):
+                return SnapResult(pose, m, 0.0, 0.0)
+    best: tuple[float, SnapResult] | None = None
+    faces = resting_faces(obj)
+    for sp in supports.polygons:
+        if sp.normal[2] < 1e-6:
+            continue  # a support facing down or sideways holds nothing
+        for fi, face in enumerate(faces):
+            normal_w = pose.rotation @ face.normal
+            angle = math.acos(float(np.clip(-np.dot(normal_w, sp.normal), -1.0, 1.0)))
+            if angle > max_angle:
+                continue
+            rotation = minimal_rotation(normal_w, -sp.normal, sp.u) @ pose.rotation
+            verts = (rotation @ face.polygon.T).T + pose.translation
+            along = _lowest_height(face, gap) - float(sp.heights(verts).min())
+            shift_2d = _push_inside(sp.in_plane(verts + along * sp.normal), sp.polygon_2d)
+            shift = along * sp.normal + shift_2d[0] * sp.u + shift_2d[1] * sp.v
+            displacement = float(np.linalg.norm(shift))
+            if displacement > max_distance:
+                continue
+            candidate = pin.SE3(rotation, pose.translation + shift)
+            verts = verts + shift
+            d = sp.heights(verts)
+            match = SupportMatch(sp.support, sp.surface_name, sp.index, fi, float(d.min()), float(d.max()))
+            if not (sp.inside(verts).all() and match.placed):
+                continue
+            if not _no_penetration(obj, candidate, sp, max_penetration):
+                continue
+            cost = displacement + 0.05 * angle  # prefer small moves; tilt weighs 5 cm/rad
+            if best is None or cost < best[0]:
+                best = (cost, SnapResult(candidate, match, displacement, angle))
+    return None if best is None else best[1]
+
+
 def snap_to_surface(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike,
                     max_distance: float = SNAP_MAX_DISTANCE, max_angle: float = SNAP_MAX_ANGLE,
                     gap: float = DEFAULT_GAP, max_penetration: float = SNAP_MAX_PENETRATION,
-                    keep_placed: bool = True) -> pin.SE3 | None:
-    """A resting pose near `pose`, or None if no support is within reach.
-
-    For every upward support polygon and every object face within `max_angle` of facing straight
-    down: tilt the object about the face centroid until the face is parallel to the plane, move it
-    along the normal so the lowest face vertex is `gap` above the plane, and shift it in the plane
-    if needed so that the face lies inside the polygon. Candidates that move more than
-    `max_distance`, fail the placement test, or make the collision shapes penetrate the plane by
-    more than `max_penetration` are dropped; the cheapest remaining one (distance + 5 cm/rad of
-    tilt) wins. With `keep_placed`, a pose that already passes the placement test is returned
-    unchanged (benchmark subgoals stay bit-identical).
-    """
+                    keep_placed: bool = False) -> pin.SE3 | None:
+    """The pose of `snap_details`, or None."""
     result = snap_details(obj, pose, surfaces_world, max_distance, max_angle, gap, max_penetration,
                           keep_placed)
     return None if result is None else result.pose

@@ -11,7 +11,7 @@ import pytest
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import (
-    DemonstrationError, SegmentationParams, debounce, make_snapper, robust_pose, segment, snap_to_support)
+    DemonstrationError, SegmentationParams, debounce, make_snapper, robust_pose, segment)
 from demo_planner_ros.geometry import pose_distance, quat_xyzw_to_matrix, xyzquat_from_se3, yaw_of
 from demo_planner_ros.scene.types import ContactSurface, Handle, ObjectType, Shape
 
@@ -399,9 +399,14 @@ def test_robust_pose_rejects_outliers():
     np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
 
 
+# The default snapper is scene/placement.py's (test/scene/test_placement.py); these check what the
+# segmentation sees of it: the pose and the name of the support surface.
+SNAP = make_snapper(TYPES, SUPPORTS)
+
+
 def test_snap_tilted_and_high():
     rough = pin.SE3(pin.rpy.rpyToMatrix(np.radians(3), np.radians(-2), 0.8), np.array([0.4, 0.1, 0.85]))
-    snapped, name = snap_to_support(BOX, rough, SUPPORTS)
+    snapped, name = SNAP("a", rough)
     assert name == "table_surface"
     np.testing.assert_allclose(snapped.translation[:2], rough.translation[:2], atol=1e-15)
     assert yaw_of(snapped.rotation) == pytest.approx(0.8, abs=2e-3)
@@ -412,18 +417,21 @@ def test_snap_tilted_and_high():
 def test_snap_picks_the_face_down_and_the_nearest_plane():
     rough = on_side(1.1, 0.0, 0.4, SHELF_Z)
     rough = pin.SE3(rough.rotation, rough.translation + [0, 0, -0.01])  # 1 cm into the board
-    snapped, name = snap_to_support(BOX, rough, SUPPORTS)
+    snapped, name = SNAP("b", rough)
     assert name == "shelf_board"  # the table below is 25 cm away
     assert pose_distance(snapped, on_side(1.1, 0.0, 0.4, SHELF_Z)) == pytest.approx((0.0, 0.0), abs=1e-12)
 
 
 def test_snap_refuses_far_or_overhanging():
     far = upright(0.4, 0.0, 0.0, TABLE_Z + 0.035)
-    assert snap_to_support(BOX, far, SUPPORTS) is None
-    edge = upright(1.35, 0.0, 0.0)  # half the face hangs over the table edge
-    assert snap_to_support(BOX, edge, SUPPORTS) is None
+    assert SNAP("a", far) is None
+    edge = upright(1.355, 0.0, 0.0)  # more than half the face hangs over: 3.5 cm back is too far
+    assert SNAP("a", edge) is None
+    over = upright(1.33, 0.0, 0.0)  # 1 cm over the table edge: pushed back
+    snapped, name = SNAP("a", over)
+    assert name == "table_surface" and snapped.translation[0] == pytest.approx(1.32, abs=1e-8)
     inside = upright(1.35 - HALF[0], 0.0, 0.0)  # face edge on the table edge: closed test
-    assert snap_to_support(BOX, inside, SUPPORTS)[1] == "table_surface"
+    assert SNAP("a", inside)[1] == "table_surface"
 
 
 # ---- moving supports (a tray carried around, the robot platform) -------------------------------------

@@ -1,17 +1,20 @@
 """Objects resting on supports (scene/placement.py): the benchmark's placement test (facts 7.3),
 rest poses and snapping."""
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from demo_planner_ros.geometry import yaw_of
 from demo_planner_ros.scene.furniture import shelf, table
 from demo_planner_ros.scene.objects import object_type, ordered_outward
 from demo_planner_ros.scene.placement import (
-    PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, is_placed, placement_error,
-    rest_pose_on_surface, resting_faces, snap_details, snap_to_surface, support_set)
+    DEFAULT_GAP, PLACEMENT_MAX_HEIGHT, face_box_clearance, face_spread, find_supports, is_placed, no_support_reason,
+    placement_error, rest_pose_on_surface, resting_faces, snap_details, snap_to_surface, support_set)
 from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
 
 YCBV = ("YCBV_02", "YCBV_03", "YCBV_05", "YCBV_12")
@@ -24,6 +27,7 @@ def _yaw_pose(x, y, z, yaw):
     return pin.SE3(pin.exp3(np.array([0.0, 0.0, yaw])), np.array([x, y, z], dtype=float))
 
 
+# ------------------------------------------------------------------------------------ rest poses
 def test_resting_faces():
     faces = resting_faces(object_type("YCBV_02"))
     assert len(faces) == 6
@@ -36,7 +40,6 @@ def test_resting_faces():
     assert all(face_box_clearance(sugar, i) > 0 for i in range(6))
 
 
-# ---------------------------------------------------------------------------------- placement
 @pytest.mark.parametrize("tid", ALL_IDS)
 def test_rest_pose_then_placement_test_says_placed(tid):
     obj = object_type(tid)
@@ -85,8 +88,22 @@ def test_placement_rejects_floating_penetrating_and_off_surface():
     assert not is_placed(obj, down * pose, [TABLE])  # 0.2 mm into the table
     far = rest_pose_on_surface(obj, 0, polygon, (3.0, 0.0), yaw=0.0)
     assert placement_error(obj, far, [TABLE]) is None  # not over the table at all
+    assert no_support_reason(obj, far, [TABLE]) == "no support polygon lies under its lowest face"
+    high = pin.SE3(np.eye(3), np.array([0, 0, 0.05])) * pose
+    assert no_support_reason(obj, high, [TABLE]) == "nearest support under it is 'table_surface', +5.1 cm from " \
+                                                    "its lowest face"
 
 
+def test_find_supports_lists_stacked_boards():
+    sh = shelf("shelf", _yaw_pose(0.0, 0.0, 1.3, 0.0), True)
+    obj = object_type("YCBV_05")
+    pose = rest_pose_on_surface(obj, 0, sh.surfaces[0].polygons[0], (0.0, 0.3), 0.0)
+    matches = find_supports(obj, pose, [sh])
+    assert [m.surface_name for m in matches] == ["top_shelf_surface", "inside_shelf_surface"]
+    assert matches[0].placed and not matches[1].placed
+
+
+# -------------------------------------------------------------------------------------- snapping
 def test_snap_back_from_above_and_refuse_far():
     obj = object_type("YCBV_02")
     polygon = TABLE.surfaces[0].polygons[0]
@@ -94,15 +111,29 @@ def test_snap_back_from_above_and_refuse_far():
     high = pin.SE3(np.eye(3), np.array([0, 0, 0.01])) * exact
     snapped = snap_to_surface(obj, high, [TABLE])
     assert snapped is not None
-    assert np.abs(snapped.translation - exact.translation).max() < 1e-4
+    assert np.abs(snapped.translation - exact.translation).max() < 1e-9
     assert np.abs(snapped.rotation - exact.rotation).max() < 1e-9
     assert is_placed(obj, snapped, [TABLE])
     assert snap_to_surface(obj, pin.SE3(np.eye(3), np.array([0, 0, 0.05])) * exact, [TABLE]) is None
     assert snap_to_surface(obj, pin.SE3(np.eye(3), np.array([0, 0, -0.02])) * exact, [TABLE]) is not None
     prebuilt = support_set([TABLE])
     assert np.allclose(snap_to_surface(obj, high, prebuilt).translation, snapped.translation)
-    # An already placed pose is kept bit-identical.
-    assert snap_to_surface(obj, exact, {"table": TABLE.surfaces}) is exact
+    # An already placed pose is kept bit-identical on request, else put exactly at the gap.
+    assert snap_to_surface(obj, exact, {"table": TABLE.surfaces}, keep_placed=True) is exact
+    nearly = pin.SE3(np.eye(3), np.array([0, 0, 0.0005])) * exact
+    assert snap_to_surface(obj, nearly, [TABLE], keep_placed=True) is nearly
+    assert snap_to_surface(obj, nearly, [TABLE]).translation[2] == pytest.approx(exact.translation[2], abs=1e-12)
+
+
+def test_snap_tilted_high_keeps_the_origin_over_its_place_and_the_yaw():
+    obj = object_type("CUBOID_0.06_0.1_0.16")
+    rough = pin.SE3(pin.rpy.rpyToMatrix(np.radians(3), np.radians(-2), 0.8), np.array([0.4, 0.1, 0.85]))
+    result = snap_details(obj, rough, [TABLE])
+    assert result.match.support == "table" and result.rotation == pytest.approx(np.radians(3.6), abs=1e-3)
+    np.testing.assert_allclose(result.pose.translation[:2], rough.translation[:2], atol=1e-15)
+    assert yaw_of(result.pose.rotation) == pytest.approx(0.8, abs=2e-3)
+    assert result.match.min_height == pytest.approx(DEFAULT_GAP, abs=1e-12)
+    assert result.displacement == pytest.approx(abs(result.pose.translation[2] - 0.85), abs=1e-12)
 
 
 def test_snap_tilted_noisy_and_over_the_edge():
@@ -121,9 +152,15 @@ def test_snap_tilted_noisy_and_over_the_edge():
     pushed = snap_to_surface(obj, over, [TABLE])
     assert pushed is not None and is_placed(obj, pushed, [TABLE])
     assert 0.0099 < np.linalg.norm(pushed.translation - over.translation) < 0.0101
+    # Hanging 4 cm over: bringing it back would move it more than SNAP_MAX_DISTANCE (3 cm).
+    far_over = rest_pose_on_surface(obj, 0, polygon, edge[:2] - r[:2, 0] * (0.048 - 0.04), yaw=0.4)
+    assert snap_to_surface(obj, far_over, [TABLE]) is None
+    # The face's edge on the table's edge: the closed test counts it as inside.
+    on_edge = rest_pose_on_surface(obj, 0, polygon, edge[:2] - r[:2, 0] * 0.048, yaw=0.4)
+    assert snap_details(obj, on_edge, [TABLE]).displacement < 1e-8
 
 
-def test_snap_chooses_the_nearest_shelf_board_and_skips_penetrating_faces():
+def test_snap_chooses_the_face_down_and_the_nearest_board():
     sh = shelf("shelf", _yaw_pose(1.0, 0.0, 1.3, math.pi), True)
     obj = object_type("YCBV_02")
     inside = sh.surfaces[1].polygons[1]
@@ -133,6 +170,15 @@ def test_snap_chooses_the_nearest_shelf_board_and_skips_penetrating_faces():
     assert (result.match.support, result.match.surface_name) == ("shelf", "inside_shelf_surface")
     assert result.match.polygon_index == 1
     assert pytest.approx(1.3 - 0.355 + 0.108, abs=1e-9) == result.pose.translation[2]
+    # Lying on a side face 1 cm into the top board: that board, not the one 35.5 cm below.
+    side = rest_pose_on_surface(obj, 0, sh.surfaces[0].polygons[0], (1.0, 0.2), yaw=0.5)
+    into = pin.SE3(np.eye(3), np.array([0, 0, -0.01])) * side
+    result = snap_details(obj, into, [TABLE, sh])
+    assert (result.match.surface_name, result.match.face_index) == ("top_shelf_surface", 0)
+    assert result.pose.isApprox(side, 1e-9)
+
+
+def test_snap_skips_penetrating_faces():
     # An object whose collision box is 1 cm wider than its contact corners would sink 5 mm.
     corners = np.array([(x, y, z) for x in (1, -1) for y in (1, -1) for z in (1, -1)]) * 0.045
     fat = ObjectType("fat", (Shape("base_link", "box", (0.1, 0.1, 0.1)),), (),
@@ -141,17 +187,16 @@ def test_snap_chooses_the_nearest_shelf_board_and_skips_penetrating_faces():
                      (0.05, 0.05, 0.05))
     rest = rest_pose_on_surface(fat, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
     assert snap_to_surface(fat, rest, [TABLE]) is None
-    assert snap_to_surface(fat, rest, [TABLE], max_penetration=0.01) is rest
+    assert snap_to_surface(fat, rest, [TABLE], max_penetration=0.01, keep_placed=True) is rest
     # The sugar box's rough side corners used to make its box sink 7 mm; its hull clears the table.
     sugar = object_type("YCBV_03")
     side = rest_pose_on_surface(sugar, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
-    assert snap_to_surface(sugar, side, [TABLE]) is side
+    assert snap_to_surface(sugar, side, [TABLE], keep_placed=True) is side
 
 
-def test_find_supports_lists_stacked_boards():
-    sh = shelf("shelf", _yaw_pose(0.0, 0.0, 1.3, 0.0), True)
-    obj = object_type("YCBV_05")
-    pose = rest_pose_on_surface(obj, 0, sh.surfaces[0].polygons[0], (0.0, 0.3), 0.0)
-    matches = find_supports(obj, pose, [sh])
-    assert [m.surface_name for m in matches] == ["top_shelf_surface", "inside_shelf_surface"]
-    assert matches[0].placed and not matches[1].placed
+def test_snap_refuses_a_face_too_far_from_facing_down():
+    obj = object_type("YCBV_05")  # one contact face: the bottom
+    rest = rest_pose_on_surface(obj, 0, TABLE.surfaces[0].polygons[0], (0.3, -0.2), 0.0)
+    tilted = rest * pin.SE3(pin.exp3(np.array([0.6, 0.0, 0.0])), np.zeros(3))  # 34 degrees
+    assert snap_to_surface(obj, tilted, [TABLE]) is None
+    assert snap_to_surface(obj, tilted, [TABLE], max_angle=0.7) is not None
