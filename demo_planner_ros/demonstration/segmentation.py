@@ -109,20 +109,10 @@ class Segmentation:
 # Small geometry (vectorized where it runs per frame)
 
 
-def quats_to_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
-    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices."""
-    x, y, z, w = quats_xyzw.T
-    r = np.empty((len(quats_xyzw), 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - z * w)
-    r[:, 0, 2] = 2 * (x * z + y * w)
-    r[:, 1, 0] = 2 * (x * y + z * w)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - x * w)
-    r[:, 2, 0] = 2 * (x * z - y * w)
-    r[:, 2, 1] = 2 * (y * z + x * w)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+def _rotation_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
+    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices (pinocchio: scipy's Rotation
+    would pull in scipy.spatial, 0.3-1 s of import that a benchmark job's 2 s budget cannot spare)."""
+    return np.array([pin.Quaternion(q).toRotationMatrix() for q in quats_xyzw]).reshape(-1, 3, 3)
 
 
 def project_to_so3(m: np.ndarray) -> np.ndarray:
@@ -397,7 +387,7 @@ def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationPa
     if k == 0:
         return poses, frames
     w = params.in_hand_window
-    rotations = quats_to_matrices(poses[:, 3:])
+    rotations = _rotation_matrices(poses[:, 3:])
     keep = np.ones(k, dtype=bool)
     for j in range(k):
         lo, hi = max(0, j - w), min(k, j + w + 1)
@@ -517,7 +507,7 @@ def _moving_supports(demo: Demonstration, surfaces: Mapping[str, ContactSurface]
                 f"{', '.join(f'{a}-{b}' for a, b in held)}; a support is moved by the robot, not grasped")
         named = ContactSurface(f"{m}/{surface.name}", surface.polygons)
         rotations = np.tile(np.eye(3), (demo.num_frames, 1, 1))
-        rotations[valid[row]] = quats_to_matrices(poses[row, valid[row], 3:])
+        rotations[valid[row]] = _rotation_matrices(poses[row, valid[row], 3:])
         out.append(_MovingSupport(m, row, named, support_set([named]).polygons[0], poses[row, :, :3], rotations,
                                   valid[row], make_snapper(object_types, [named], params.gap,
                                                            params.support_distance)))
@@ -536,7 +526,7 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
     comes back is estimator noise: a warning). If several fit (a support that does not move during
     the span), the snap that corrects the estimate least wins."""
     world_t = poses[row, settled, :3]
-    world_r = quats_to_matrices(poses[row, settled, 3:])
+    world_r = _rotation_matrices(poses[row, settled, 3:])
     options: list[tuple[str | None, np.ndarray, np.ndarray]] = []  # (frame, translations, rotations)
     world_motion = _rest_motion(settled, world_t, params.motion_window)
     moved: list[tuple[str | None, _RestMotion, np.ndarray, np.ndarray]] = []  # frames where it does not rest
