@@ -43,6 +43,7 @@ from demo_planner_ros.scene.collision import coal_geometry
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.placement import placement_error
 from demo_planner_ros.scene.robots import load_robot, robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, ObjectType, Shape
@@ -753,6 +754,7 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
     ids = list(task.object_ids)
     stages = task.stages()
     robot = platform_robot(task)
+    _check_placements(task, checker.furniture, robot)
     tray = _Tray(task, robot, params, checker) if robot is not None else None
     rows = ids + ([PLATFORM_ID] if tray is not None else [])
     # Where the tray rests during each pick (None: the pick does not involve it, the tray stays).
@@ -860,6 +862,25 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
     noisy = add_noise(truth, carries, rng, params, pivots) if params.noise else _copy(truth)
     noisy.metadata = {**meta, "ground_truth": "false"}
     return Synthesis(noisy, truth, carries, drives)
+
+
+def _check_placements(task: Task, furniture: Sequence[FurniturePiece], robot: str | None) -> None:
+    """Refuse a task whose placements do not rest on their supports (the benchmark's placement
+    test): the demonstrator only sets objects down where they can stay, and segmentation snaps
+    them back onto the nearest support."""
+    surfaces = {p.name: list(p.surfaces) for p in furniture}
+    if robot is not None:
+        surfaces[ROBOT_PLATFORM] = [robot_spec(robot).platform_surface]  # platform frame, as the poses
+    for spec in task.objects:
+        obj = object_type(spec.type)
+        for k, pl in enumerate(spec.placements):
+            match = placement_error(obj, pl.pose, {pl.support: surfaces.get(pl.support, [])})
+            if match is None or not match.placed:
+                detail = ("no contact face lies over it" if match is None else
+                          f"nearest: face {match.face_index} at {match.min_height * 1000:.2f}.."
+                          f"{match.max_height * 1000:.2f} mm, the benchmark's band is -0.1..2 mm")
+                raise SynthesisError(f"task {task.name}: placement {k} of {spec.id} does not rest on its "
+                                     f"support '{pl.support}' ({detail})")
 
 
 def _tray_schedule(task: Task, stages: list[dict[str, Placement]], tray: _Tray, rng: np.random.Generator,

@@ -214,6 +214,14 @@ def test_robot_platform_placements_need_a_robot_with_a_platform():
         synthesize(task_from_dict(d), 1)
 
 
+def test_placements_that_do_not_rest_are_refused():
+    d = load_task("shelf_1").to_dict()
+    d["objects"][0]["placements"][0]["pose"]["xyz"][2] += 0.005  # 6 mm over the table
+    with pytest.raises(SynthesisError, match=r"task shelf_1: placement 0 of cracker_box does not rest on its "
+                                             r"support 'table' \(nearest: face 2 at 6\.00\.\.6\.00 mm"):
+        synthesize(task_from_dict(d), 1)
+
+
 def _tray_frames(truth, task):
     """Per pick k, the frames before it during which stage k holds (truth flags of the carries)."""
     flags = truth.grasped[[truth.object_ids.index(o) for o in task.object_ids]].any(axis=0)
