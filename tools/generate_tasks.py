@@ -16,7 +16,8 @@ import yaml
 
 from demo_planner_ros.geometry import points_in_polygon_2d, pose_to_dict
 from demo_planner_ros.scene.furniture import make_furniture
-from demo_planner_ros.scene.objects import object_type, rest_pose_on_surface
+from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.placement import rest_pose_on_surface
 from demo_planner_ros.scene.task import dump_yaml
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,7 +28,8 @@ from demo_planner_ros.demonstration.gtamp_import import (
 )
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.geometry import se3_from_xyz_quat
-from demo_planner_ros.scene.objects import object_type, snap_details
+from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.placement import snap_details
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, load_task
