@@ -1,0 +1,94 @@
+"""The estimator-noise model: what a pose estimator and a hand-contact detector add to the true
+object motions."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.demonstration.synthesis.motion import quat_from_rotvec, quat_mul
+from demo_planner_ros.demonstration.synthesis.params import SynthParams
+from demo_planner_ros.demonstration.synthesis.route import CarryReport
+
+
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate (..., 3) vectors by (..., 4) unit quaternions x y z w."""
+    u, w = q[..., :3], q[..., 3:]
+    c = np.cross(u, v)
+    return v + 2.0 * (w * c + np.cross(u, c))
+
+
+def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.random.Generator,
+              params: SynthParams, pivots: Mapping[str, np.ndarray] | None = None) -> Demonstration:
+    """Estimator-like copy of `truth` (see SynthParams for each effect); `truth` is not modified.
+
+    pivots: object id -> point (its own frame) the rotation noise turns about, where the estimator
+    actually sees the object (the tray's surface centre; default the origin). Rows of `pivots` are
+    never flagged as grasped (no contact flicker)."""
+    n, t = truth.num_objects, truth.num_frames
+    pivots = dict(pivots or {})
+    poses = truth.poses.copy()
+    grasped = truth.grasped.copy()
+    # Gaussian jitter: t += N(0, s_t^2 I), R = R exp(N(0, s_r^2 I)) (geometry.perturb_pose, vectorized).
+    poses[..., :3] += rng.normal(0.0, params.translation_sigma, (n, t, 3))
+    poses[..., 3:] = quat_mul(poses[..., 3:], quat_from_rotvec(rng.normal(0.0, params.rotation_sigma, (n, t, 3))))
+    # Outliers: a far-off detection in a random direction, turned by a random angle.
+    outlier = rng.random((n, t)) < params.outlier_rate
+    k = int(outlier.sum())
+    direction = rng.normal(size=(k, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    poses[outlier, :3] += direction * rng.uniform(*params.outlier_distance, (k, 1))
+    axis = rng.normal(size=(k, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    poses[outlier, 3:] = quat_mul(poses[outlier, 3:],
+                                  quat_from_rotvec(axis * rng.uniform(*params.outlier_rotation, (k, 1))))
+    poses[..., 3:] /= np.linalg.norm(poses[..., 3:], axis=-1, keepdims=True)
+    for oid, pivot in pivots.items():  # turned about the pivot: p' = p + (R - R') c
+        i = truth.object_ids.index(oid)
+        c = np.broadcast_to(np.asarray(pivot, float), (t, 3))
+        poses[i, :, :3] += quat_rotate(truth.poses[i, :, 3:], c) - quat_rotate(poses[i, :, 3:], c)
+    confidence = None
+    if params.confidence:
+        confidence = np.clip(rng.normal(0.9, 0.03, (n, t)), 0.0, 1.0)
+        confidence[outlier] = rng.uniform(0.3, 0.7, k)
+
+    events = [(truth.object_ids.index(c.object_id), f) for c in carries for f in (c.first_frame, c.last_frame)]
+    # The hand hides the object around its grasp and release: short NaN runs.
+    for i, f in events:
+        if rng.random() < params.dropout_probability:
+            length = int(rng.integers(params.dropout_frames[0], params.dropout_frames[1] + 1))
+            start = f + int(rng.integers(-params.dropout_window, params.dropout_window + 1))
+            lo, hi = max(1, start), min(t - 1, start + length)
+            poses[i, lo:hi] = np.nan
+            if confidence is not None:
+                confidence[i, lo:hi] = 0.0
+    # Contact flicker: a short false release in the middle of a carry, a short false grasp at rest.
+    spans = [(truth.object_ids.index(c.object_id), c.first_frame, c.last_frame) for c in carries]
+    for _ in range(params.false_releases):
+        i, a, b = spans[int(rng.integers(len(spans)))]
+        length = int(rng.integers(params.flicker_frames[0], params.flicker_frames[1] + 1))
+        if b - a > 2 * 8 + length:
+            f = int(rng.integers(a + 8, b - 8 - length + 1))
+            grasped[i, f:f + length] = False
+    graspable = [i for i, oid in enumerate(truth.object_ids) if oid not in pivots]
+    for _ in range(params.false_grasps):
+        i = graspable[int(rng.integers(len(graspable)))]
+        length = int(rng.integers(params.flicker_frames[0], params.flicker_frames[1] + 1))
+        own = [(a, b) for j, a, b in spans if j == i]
+        free = np.ones(t, dtype=bool)
+        free[:10], free[t - 10:] = False, False
+        for a, b in own:
+            free[max(0, a - 10):b + 11] = False
+        ok = [f for f in np.flatnonzero(free) if free[f:f + length].all() and f + length <= t]
+        if ok:
+            f = int(ok[int(rng.integers(len(ok)))])
+            grasped[i, f:f + length] = True
+    keep = np.ones(t, dtype=bool)
+    if params.missing_frames:
+        near = sorted({g for _, f in events for g in range(f - 6, f + 7) if 0 < g < t - 1})
+        lost = rng.choice(near, size=min(params.missing_frames, len(near)), replace=False)
+        keep[lost] = False
+    return Demonstration(list(truth.object_ids), truth.times[keep], poses[:, keep], grasped[:, keep],
+                         None if confidence is None else confidence[:, keep], dict(truth.metadata))
