@@ -67,6 +67,32 @@ def xyzquat_from_se3(pose: pin.SE3) -> np.ndarray:
     return v
 
 
+def se3_of_xyzquat(v: Sequence[float]) -> pin.SE3:
+    """SE3 from a 7-vector x y z qx qy qz qw, the quaternion normalized, nothing checked: for poses
+    the core made itself, in loops where `se3_from_xyzquat`'s checks would cost."""
+    q = np.asarray(v[3:], float)
+    return pin.SE3(pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix(), np.asarray(v[:3], float))
+
+
+def slerp_xyzw(q0: Sequence[float], q1: Sequence[float], u: np.ndarray) -> np.ndarray:
+    """(k, 4) quaternions x y z w on the shortest arc from q0 (u = 0) to q1 (u = 1), at the k
+    parameters u (Eigen's slerp through pinocchio; for a half turn, where both arcs are as short, it
+    turns the way q1's sign gives, as scipy's Slerp does not always)."""
+    a, b = pin.Quaternion(np.asarray(q0, float)), pin.Quaternion(np.asarray(q1, float))
+    return np.array([a.slerp(float(s), b).coeffs() for s in np.asarray(u, float)]).reshape(-1, 4)
+
+
+def quaternion_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angles (rad) between (..., 4) unit quaternions x y z w, pairwise."""
+    from scipy.spatial.transform import Rotation
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    shape = np.broadcast_shapes(a.shape, b.shape)[:-1]
+    ra = Rotation.from_quat(np.broadcast_to(a, (*shape, 4)).reshape(-1, 4))
+    rb = Rotation.from_quat(np.broadcast_to(b, (*shape, 4)).reshape(-1, 4))
+    return (ra.inv() * rb).magnitude().reshape(shape)
+
+
 def se3_from_matrix(matrix: np.ndarray, what: str = "pose") -> pin.SE3:
     """SE3 from a 4x4 homogeneous matrix; re-orthonormalizes small float errors, refuses big ones."""
     m = np.asarray(matrix, dtype=float)

@@ -38,7 +38,7 @@ from demo_planner_ros.demonstration.synthesis.check import (
     check_platform_drives,
 )
 from demo_planner_ros.demonstration.synthesis.demonstrator import Synthesis, synthesize, synthesize_with_report
-from demo_planner_ros.demonstration.synthesis.motion import minimum_jerk, quat_angle
+from demo_planner_ros.demonstration.synthesis.motion import minimum_jerk
 from demo_planner_ros.demonstration.synthesis.noise import add_noise
 from demo_planner_ros.demonstration.synthesis.params import SynthesisError, SynthParams
 from demo_planner_ros.demonstration.synthesis.platform import (
@@ -51,6 +51,7 @@ from demo_planner_ros.demonstration.synthesis.platform import (
     tray_object_type,
 )
 from demo_planner_ros.demonstration.synthesis.route import MAX_LIFT, CarryReport
+from demo_planner_ros.geometry import quaternion_angles as quat_angle  # the name importers use
 
 __all__ = [
     "MAX_LIFT", "PLATFORM_ID", "CarryReport", "DriveReport", "PathCheck", "PathChecker", "Synthesis",

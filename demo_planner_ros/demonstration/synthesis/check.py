@@ -11,9 +11,9 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.demonstration.synthesis.motion import se3_of, slerp
 from demo_planner_ros.demonstration.synthesis.params import SynthParams
 from demo_planner_ros.demonstration.synthesis.platform import PLATFORM_ID, platform_surface, tray_object_type
+from demo_planner_ros.geometry import se3_of_xyzquat, slerp_xyzw
 from demo_planner_ros.scene.collision import coal_geometry
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.objects import object_type
@@ -79,7 +79,7 @@ class PathChecker:
                 continue
             obstacles += [(oid, g, coal_transform(pose * s.placement)) for s, g in self._geoms[oid]]
         if isinstance(poses, np.ndarray):
-            poses = [se3_of(p) for p in poses]
+            poses = [se3_of_xyzquat(p) for p in poses]
         result = PathCheck(object_id, len(poses), 0)
         dres, cres = coal.DistanceResult(), coal.CollisionResult()
         for k, pose in enumerate(poses):
@@ -121,10 +121,10 @@ def check_demonstration(task: Task, demo: Demonstration, substeps: int = 10,
             for a, b in zip(poses[:-1], poses[1:]):
                 part = np.empty((substeps, 7))
                 part[:, :3] = a[:3] + u[:, None] * (b[:3] - a[:3])
-                part[:, 3:] = slerp(a[3:], b[3:], u)
+                part[:, 3:] = slerp_xyzw(a[3:], b[3:], u)
                 dense.append(part[1:])
             dense.append(poses[-1:])
-            resting = {o: se3_of(demo.poses[j, first]) for j, o in enumerate(demo.object_ids) if j != i}
+            resting = {o: se3_of_xyzquat(demo.poses[j, first]) for j, o in enumerate(demo.object_ids) if j != i}
             out.append(checker.check(oid, np.concatenate(dense), resting))
     return out
 
@@ -149,20 +149,20 @@ def check_platform_drives(task: Task, demo: Demonstration, substeps: int = 10,
         for p0, p1 in zip(track[a:b], track[a + 1:b + 1]):
             part = np.empty((substeps, 7))
             part[:, :3] = p0[:3] + u[:, None] * (p1[:3] - p0[:3])
-            part[:, 3:] = slerp(p0[3:], p1[3:], u)
+            part[:, 3:] = slerp_xyzw(p0[3:], p1[3:], u)
             dense.append(part[1:])
         dense.append(track[b:b + 1])
         dense = np.concatenate(dense)
-        links = [se3_of(v) for v in dense]
+        links = [se3_of_xyzquat(v) for v in dense]
         riding, others = {}, {}
         for i, oid in enumerate(demo.object_ids):
             if i == j:
                 continue
-            rel = [se3_of(track[f]).inverse() * se3_of(demo.poses[i, f]) for f in (a, b)]
+            rel = [se3_of_xyzquat(track[f]).inverse() * se3_of_xyzquat(demo.poses[i, f]) for f in (a, b)]
             if np.allclose(rel[0].homogeneous, rel[1].homogeneous, atol=1e-9):
                 riding[oid] = rel[0]
             else:
-                others[oid] = se3_of(demo.poses[i, a])
+                others[oid] = se3_of_xyzquat(demo.poses[i, a])
         out.append(checker.check(PLATFORM_ID, dense, others))
         for oid, rel in riding.items():
             out.append(checker.check(oid, [link * rel for link in links], others))

@@ -12,7 +12,6 @@ import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.synthesis.check import PathChecker
-from demo_planner_ros.demonstration.synthesis.motion import se3_of
 from demo_planner_ros.demonstration.synthesis.noise import add_noise
 from demo_planner_ros.demonstration.synthesis.params import SynthesisError, SynthParams
 from demo_planner_ros.demonstration.synthesis.platform import (
@@ -23,7 +22,7 @@ from demo_planner_ros.demonstration.synthesis.platform import (
     tray_schedule,
 )
 from demo_planner_ros.demonstration.synthesis.route import CarryReport, RoutePlanner
-from demo_planner_ros.geometry import xyzquat_from_se3
+from demo_planner_ros.geometry import se3_of_xyzquat, xyzquat_from_se3
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.placement import placement_error
 from demo_planner_ros.scene.robots import robot_spec
@@ -95,7 +94,7 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
         dense = law(np.linspace(0.0, duration, int(np.ceil(duration * params.rate * params.check_oversample)) + 1))
         checks = [checker.check(PLATFORM_ID, dense, others)]
         for o in riding:
-            checks.append(checker.check(o, [se3_of(v) * placed[o].pose for v in dense], others))
+            checks.append(checker.check(o, [se3_of_xyzquat(v) * placed[o].pose for v in dense], others))
         bad = [c for c in checks if not c.ok]
         if bad:
             raise SynthesisError(
@@ -107,7 +106,7 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
         for v in law(np.minimum(np.arange(1, int(np.ceil(duration * params.rate)) + 1) / params.rate, duration)):
             row = row_now()
             row[-1] = v
-            link = se3_of(v)
+            link = se3_of_xyzquat(v)
             for o, i in index.items():
                 row[i] = xyzquat_from_se3(link * placed[o].pose)
             frames.append(row)

@@ -6,59 +6,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) quaternions x y z w."""
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz], axis=-1)
-
-
-def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
-    """(..., 3) rotation vectors -> (..., 4) quaternions x y z w."""
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
-    safe = np.where(angle > 1e-12, angle, 1.0)
-    axis = np.where(angle > 1e-12, v / safe, 0.0)
-    return np.concatenate([axis * np.sin(angle / 2), np.cos(angle / 2)], axis=-1)
-
-
-def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rotation angles (rad) between (..., 4) unit quaternions (sign-invariant)."""
-    dot = np.abs(np.sum(a * b, axis=-1))
-    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
-
-
-def slerp(q0: np.ndarray, q1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Shortest-arc interpolation between two unit quaternions at parameters u (k,) -> (k, 4)."""
-    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
-    if np.dot(q0, q1) < 0:
-        q1 = -q1
-    u = np.asarray(u, float)[:, None]
-    dot = float(np.clip(np.dot(q0, q1), -1.0, 1.0))
-    if dot > 0.9995:  # nearly equal: normalized lerp is exact enough
-        q = (1 - u) * q0 + u * q1
-    else:
-        theta = np.arccos(dot)
-        q = (np.sin((1 - u) * theta) * q0 + np.sin(u * theta) * q1) / np.sin(theta)
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
+from demo_planner_ros.geometry import slerp_xyzw
 
 
 def minimum_jerk(tau: np.ndarray) -> np.ndarray:
     """Minimum-jerk time law 10t^3 - 15t^4 + 6t^5 on [0, 1] (clipped outside)."""
     t = np.clip(tau, 0.0, 1.0)
     return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
-
-
-def se3_of(v: np.ndarray) -> pin.SE3:
-    q = np.asarray(v[3:], float)
-    return pin.SE3(pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix(),
-                   np.asarray(v[:3], float))
-
 
 
 @dataclass
@@ -92,7 +47,7 @@ class Carry:
         out[:, :3] = self.points[0] + s @ steps
         a, b = self.rot_segments
         r0, r1 = t0[a], t0[b] + self.durations[b]
-        out[:, 3:] = slerp(self.q_start, self.q_goal, minimum_jerk((times - r0) / max(r1 - r0, 1e-9)))
+        out[:, 3:] = slerp_xyzw(self.q_start, self.q_goal, minimum_jerk((times - r0) / max(r1 - r0, 1e-9)))
         out[out[:, 6] < 0, 3:] *= -1.0  # w >= 0, as the resting frames (geometry.xyzquat_from_se3)
         return out
 

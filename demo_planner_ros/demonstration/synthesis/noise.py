@@ -6,18 +6,17 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.demonstration.synthesis.motion import quat_from_rotvec, quat_mul
 from demo_planner_ros.demonstration.synthesis.params import SynthParams
 from demo_planner_ros.demonstration.synthesis.route import CarryReport
 
 
-def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate (..., 3) vectors by (..., 4) unit quaternions x y z w."""
-    u, w = q[..., :3], q[..., 3:]
-    c = np.cross(u, v)
-    return v + 2.0 * (w * c + np.cross(u, c))
+def _turned(quats: np.ndarray, rotvecs: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions x y z w turned by exp(rotvec) in their own frame: R exp([v])."""
+    turned = Rotation.from_quat(quats.reshape(-1, 4)) * Rotation.from_rotvec(rotvecs.reshape(-1, 3))
+    return turned.as_quat().reshape(quats.shape)
 
 
 def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.random.Generator,
@@ -33,7 +32,7 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
     grasped = truth.grasped.copy()
     # Gaussian jitter: t += N(0, s_t^2 I), R = R exp(N(0, s_r^2 I)) (geometry.perturb_pose, vectorized).
     poses[..., :3] += rng.normal(0.0, params.translation_sigma, (n, t, 3))
-    poses[..., 3:] = quat_mul(poses[..., 3:], quat_from_rotvec(rng.normal(0.0, params.rotation_sigma, (n, t, 3))))
+    poses[..., 3:] = _turned(poses[..., 3:], rng.normal(0.0, params.rotation_sigma, (n, t, 3)))
     # Outliers: a far-off detection in a random direction, turned by a random angle.
     outlier = rng.random((n, t)) < params.outlier_rate
     k = int(outlier.sum())
@@ -42,13 +41,12 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
     poses[outlier, :3] += direction * rng.uniform(*params.outlier_distance, (k, 1))
     axis = rng.normal(size=(k, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    poses[outlier, 3:] = quat_mul(poses[outlier, 3:],
-                                  quat_from_rotvec(axis * rng.uniform(*params.outlier_rotation, (k, 1))))
-    poses[..., 3:] /= np.linalg.norm(poses[..., 3:], axis=-1, keepdims=True)
+    poses[outlier, 3:] = _turned(poses[outlier, 3:], axis * rng.uniform(*params.outlier_rotation, (k, 1)))
     for oid, pivot in pivots.items():  # turned about the pivot: p' = p + (R - R') c
         i = truth.object_ids.index(oid)
-        c = np.broadcast_to(np.asarray(pivot, float), (t, 3))
-        poses[i, :, :3] += quat_rotate(truth.poses[i, :, 3:], c) - quat_rotate(poses[i, :, 3:], c)
+        c = np.asarray(pivot, float)
+        turned = Rotation.from_quat(truth.poses[i, :, 3:]).apply(c) - Rotation.from_quat(poses[i, :, 3:]).apply(c)
+        poses[i, :, :3] += turned
     confidence = None
     if params.confidence:
         confidence = np.clip(rng.normal(0.9, 0.03, (n, t)), 0.0, 1.0)

@@ -11,9 +11,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.demonstration.synthesis.motion import minimum_jerk, slerp
+from demo_planner_ros.demonstration.synthesis.motion import minimum_jerk
 from demo_planner_ros.demonstration.synthesis.params import SynthesisError, SynthParams
-from demo_planner_ros.geometry import xyzquat_from_se3
+from demo_planner_ros.geometry import slerp_xyzw, xyzquat_from_se3
 from demo_planner_ros.scene.robots import load_robot, robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task
 from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
@@ -135,7 +135,7 @@ class Tray:
             s = minimum_jerk(np.asarray(times, float) / duration)
             out = np.empty((len(s), 7))
             out[:, :3] = a.translation + s[:, None] * (b.translation - a.translation)
-            out[:, 3:] = slerp(qa, qb, s)
+            out[:, 3:] = slerp_xyzw(qa, qb, s)
             out[out[:, 6] < 0, 3:] *= -1.0
             return out
 

@@ -1,0 +1,54 @@
+"""geometry's quaternion helpers against pinocchio's own maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.geometry import quaternion_angles, se3_of_xyzquat, slerp_xyzw, xyzquat_from_se3
+
+
+def _random_poses(count: int, seed: int) -> list[pin.SE3]:
+    rng = np.random.default_rng(seed)
+    return [pin.SE3(pin.exp3(rng.normal(0.0, 1.5, 3)), rng.normal(0.0, 1.0, 3)) for _ in range(count)]
+
+
+def _yaw(q: np.ndarray) -> float:
+    r = pin.Quaternion(np.asarray(q, float)).toRotationMatrix()
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
+def test_slerp_runs_the_shortest_arc_at_constant_speed():
+    poses = _random_poses(40, 0)
+    for p, r in zip(poses[:20], poses[20:]):
+        a, b = xyzquat_from_se3(p)[3:], xyzquat_from_se3(r)[3:]
+        u = np.linspace(0.0, 1.0, 11)
+        q = slerp_xyzw(a, b, u)
+        np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+        total = quaternion_angles(a, b)
+        assert total <= np.pi + 1e-12
+        np.testing.assert_allclose(quaternion_angles(q[0], a), 0.0, atol=1e-7)
+        np.testing.assert_allclose(quaternion_angles(q[-1], b), 0.0, atol=1e-7)
+        np.testing.assert_allclose(quaternion_angles(np.broadcast_to(a, q.shape), q), u * total, atol=1e-7)
+
+
+def test_a_half_turn_goes_the_way_of_the_goal_quaternions_sign():
+    half_turn = np.array([0.0, 0.0, 1.0, 0.0])  # yaw pi
+    assert np.isclose(_yaw(slerp_xyzw(half_turn, [0.0, 0.0, 0.0, 1.0], [0.5])[0]), np.pi / 2)
+    assert np.isclose(_yaw(slerp_xyzw(half_turn, [0.0, 0.0, 0.0, -1.0], [0.5])[0]), -np.pi / 2)
+
+
+def test_quaternion_angles_are_the_log_map_norms_and_sign_blind():
+    poses = _random_poses(30, 1)
+    a = np.array([xyzquat_from_se3(p)[3:] for p in poses[:15]])
+    b = np.array([xyzquat_from_se3(p)[3:] for p in poses[15:]])
+    expected = [np.linalg.norm(pin.log3(p.rotation.T @ q.rotation)) for p, q in zip(poses[:15], poses[15:])]
+    np.testing.assert_allclose(quaternion_angles(a, b), expected, atol=1e-9)
+    np.testing.assert_allclose(quaternion_angles(a, -b), expected, atol=1e-9)
+
+
+def test_se3_of_xyzquat_normalizes_the_quaternion():
+    pose = _random_poses(1, 2)[0]
+    v = xyzquat_from_se3(pose)
+    v[3:] *= 1.5
+    assert se3_of_xyzquat(v).isApprox(pose, 1e-12)
