@@ -12,6 +12,20 @@ from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.synthesis.params import SynthParams
 from demo_planner_ros.demonstration.synthesis.route import CarryReport
 
+# Estimator confidence: N(0.9, 0.03) on good detections, U(0.3, 0.7) on outliers, 0 on NaN poses.
+# Only the order matters (segmentation's min_confidence, default 0, drops frames below a threshold):
+# outliers stay under every good frame (0.9 - 0.7 is over 6 sigma).
+CONFIDENCE_MEAN, CONFIDENCE_SIGMA = 0.9, 0.03
+OUTLIER_CONFIDENCE = (0.3, 0.7)
+# A false release starts at least this many frames inside its carry, so that it ends more than the
+# 5-frame debounce away from the true grasp and release and cannot merge with them.
+RELEASE_BLIP_MARGIN = 8
+# A false grasp stays this many frames away from the object's own carries and from both ends of the
+# recording: every object rests there, and debouncing must see it as a blip of its own.
+GRASP_BLIP_MARGIN = 10
+# Whole frames are lost within this many frames of a grasp or release (where the hand occludes).
+LOST_FRAME_WINDOW = 6
+
 
 def _turned(quats: np.ndarray, rotvecs: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions x y z w turned by exp(rotvec) in their own frame: R exp([v])."""
@@ -49,8 +63,8 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
         poses[i, :, :3] += turned
     confidence = None
     if params.confidence:
-        confidence = np.clip(rng.normal(0.9, 0.03, (n, t)), 0.0, 1.0)
-        confidence[outlier] = rng.uniform(0.3, 0.7, k)
+        confidence = np.clip(rng.normal(CONFIDENCE_MEAN, CONFIDENCE_SIGMA, (n, t)), 0.0, 1.0)
+        confidence[outlier] = rng.uniform(*OUTLIER_CONFIDENCE, k)
 
     events = [(truth.object_ids.index(c.object_id), f) for c in carries for f in (c.first_frame, c.last_frame)]
     # The hand hides the object around its grasp and release: short NaN runs.
@@ -67,8 +81,8 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
     for _ in range(params.false_releases):
         i, a, b = spans[int(rng.integers(len(spans)))]
         length = int(rng.integers(params.flicker_frames[0], params.flicker_frames[1] + 1))
-        if b - a > 2 * 8 + length:
-            f = int(rng.integers(a + 8, b - 8 - length + 1))
+        if b - a > 2 * RELEASE_BLIP_MARGIN + length:
+            f = int(rng.integers(a + RELEASE_BLIP_MARGIN, b - RELEASE_BLIP_MARGIN - length + 1))
             grasped[i, f:f + length] = False
     graspable = [i for i, oid in enumerate(truth.object_ids) if oid not in pivots]
     for _ in range(params.false_grasps):
@@ -76,16 +90,17 @@ def add_noise(truth: Demonstration, carries: Sequence[CarryReport], rng: np.rand
         length = int(rng.integers(params.flicker_frames[0], params.flicker_frames[1] + 1))
         own = [(a, b) for j, a, b in spans if j == i]
         free = np.ones(t, dtype=bool)
-        free[:10], free[t - 10:] = False, False
+        free[:GRASP_BLIP_MARGIN], free[t - GRASP_BLIP_MARGIN:] = False, False
         for a, b in own:
-            free[max(0, a - 10):b + 11] = False
+            free[max(0, a - GRASP_BLIP_MARGIN):b + GRASP_BLIP_MARGIN + 1] = False
         ok = [f for f in np.flatnonzero(free) if free[f:f + length].all() and f + length <= t]
         if ok:
             f = int(ok[int(rng.integers(len(ok)))])
             grasped[i, f:f + length] = True
     keep = np.ones(t, dtype=bool)
     if params.missing_frames:
-        near = sorted({g for _, f in events for g in range(f - 6, f + 7) if 0 < g < t - 1})
+        near = sorted({g for _, f in events for g in range(f - LOST_FRAME_WINDOW, f + LOST_FRAME_WINDOW + 1)
+                       if 0 < g < t - 1})
         lost = rng.choice(near, size=min(params.missing_frames, len(near)), replace=False)
         keep[lost] = False
     return Demonstration(list(truth.object_ids), truth.times[keep], poses[:, keep], grasped[:, keep],

@@ -40,19 +40,27 @@ class SynthParams:
     drive_time_base: float = 1.0              # s; drive duration = base + length / speed + turn / rate
     drive_speed: float = 0.5                  # m/s, mean
     drive_turn_rate: float = 0.5              # rad/s, mean
-    # Noise.
+    # Noise: a raw per-frame estimator, harsher than the GuidedTAMPBenchmark's recordings. Their resting
+    # objects jitter by a robust sigma of 0.1-4.4 mm per axis and 0.07-1.5 deg per axis between frames
+    # (frame differences / sqrt 2, shelf_0/1/2 and tunnel_0, 10 frames or more from any contact), with
+    # no NaN pose and no jump over 4 cm but one: those are curated files, and segmentation must also
+    # take what an estimator gives before curation. The bundled bags are made with these values.
     noise: bool = True
-    translation_sigma: float = 0.005          # m per axis per frame
-    rotation_sigma: float = float(np.radians(2.0))  # rad per axis per frame
+    translation_sigma: float = 0.005          # m per axis per frame: the recordings' worst axis (4.4 mm), rounded up
+    rotation_sigma: float = float(np.radians(2.0))  # rad per axis per frame: above the recordings' 1.5 deg
     outlier_rate: float = 0.02                # fraction of (object, frame) poses replaced by outliers
+    # An outlier lies 5-15 cm off, at or beyond segmentation's in-hand Hampel bound (0.05 m), which
+    # catches it by its position; its turn (at most 15 deg) stays under the 0.35 rad rotation bound.
     outlier_distance: tuple[float, float] = (0.05, 0.15)
     outlier_rotation: tuple[float, float] = (0.0, float(np.radians(15.0)))
     dropout_probability: float = 0.6          # chance of a NaN run at each grasp / release of the object
-    dropout_frames: tuple[int, int] = (1, 4)
+    dropout_frames: tuple[int, int] = (1, 4)  # NaN run length: shorter than the 5-frame debounce
     dropout_window: int = 4                   # frames around the event where the NaN run starts
-    missing_frames: int = 3                   # whole frames lost near grasp events
+    missing_frames: int = 3                   # whole frames lost near grasp events (uneven time stamps)
     false_releases: int = 1                   # 1-3 frame release blips during carries
     false_grasps: int = 1                     # 1-3 frame grasp blips of resting objects
+    # Blip length: shorter than segmentation's debounce (min_contact_frames = min_release_frames = 5),
+    # which must remove every one of them.
     flicker_frames: tuple[int, int] = (1, 3)
     confidence: bool = True                   # estimator confidence: ~0.9, low on outliers, 0 on NaN
 
