@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.demonstration.gtamp_import import GtampImportError, import_gtamp
+    from demo_planner_ros.demonstration.gtamp import GtampImportError, import_gtamp
 
     files: dict[str, str] = {}
     for robot, path in args.robot_poses:

@@ -16,7 +16,7 @@ import yaml
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from demo_planner_ros.cli import main as cli_main
-from demo_planner_ros.demonstration.gtamp_import import (
+from demo_planner_ros.demonstration.gtamp import (
     BENCHMARK_INITIAL_Q,
     GtampImportError,
     benchmark_start_q,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from demo_planner_ros.demonstration.gtamp_import import (
+from demo_planner_ros.demonstration.gtamp import (
     GtampImportError,
     import_recording,
     read_recording,
