@@ -258,13 +258,13 @@ def test_negative_time_is_refused_before_writing(tmp_path: Path) -> None:
 
 
 def test_embedded_fallback_definitions_match_the_msg_files() -> None:
-    from demo_planner_ros.demonstration import mcap_io
+    from demo_planner_ros.demonstration.mcap_io.schema import EMBEDDED_MSGS
 
     def fields(text: str) -> list[str]:
         lines = (line.split("#", 1)[0].split() for line in text.splitlines())
         return [" ".join(parts) for parts in lines if parts]
 
-    for type_name, embedded in mcap_io._EMBEDDED_MSGS.items():
+    for type_name, embedded in EMBEDDED_MSGS.items():
         pkg, name = type_name.split("/")
         path = (REPO / "msg_schemas/msg" / f"{name}.msg" if pkg == "demo_planner_msgs"
                 else REPO / ".venv/share" / pkg / "msg" / f"{name}.msg")
