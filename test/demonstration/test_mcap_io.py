@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.opcode import Opcode
 
 # Network rule, before anything can import rclpy.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -182,6 +184,54 @@ def test_corrupted_chunk_is_skipped_not_fatal(tmp_path: Path, bag: Path, demo: D
     assert 0 < contents.demonstration.num_frames < demo.num_frames
     # Frames after the damaged chunk are still there.
     assert contents.demonstration.times[-1] == pytest.approx(demo.times[-1])
+
+
+def _top_level_records(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, opcode, length) of an intact file's top-level records, by its framing."""
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        out.append((pos, opcode, length))
+        pos += 9 + length
+    return out
+
+
+def test_cut_between_records_and_unknown_records(tmp_path: Path, bag: Path, demo: Demonstration) -> None:
+    data = bag.read_bytes()
+    records = _top_level_records(data)
+    chunks = [(pos, length) for pos, opcode, length in records if opcode == Opcode.CHUNK]
+    # Cut right after the third chunk: every record is whole, the end records are missing.
+    end = chunks[2][0] + 9 + chunks[2][1]
+    cut = tmp_path / "cut_between.mcap"
+    cut.write_bytes(data[:end])
+    contents = read_demonstration_bag(cut)
+    assert contents.warnings == ["bag ends without a data-end record or footer; it may be truncated"]
+    assert 0 < contents.demonstration.num_frames < demo.num_frames
+    # A record of a private opcode (0x80-0xff) before the chunks is skipped, as MCAP readers do.
+    first = chunks[0][0]
+    private = bytes([0x80]) + struct.pack("<Q", 5) + b"hello"
+    extended = tmp_path / "private.mcap"
+    extended.write_bytes(data[:first] + private + data[first:])
+    contents = read_demonstration_bag(extended)
+    assert contents.warnings == []
+    assert_same_demo(contents.demonstration, demo)
+
+
+def test_record_whose_fields_overrun_its_length_is_skipped(tmp_path: Path, bag: Path, demo: Demonstration) -> None:
+    data = bytearray(bag.read_bytes())
+    # Metadata: name (u32 length + bytes), then the map's byte length (u32). The "rosbag2" record's map
+    # is made to run 1000 bytes past the record.
+    pos, _, length = next(r for r in _top_level_records(bytes(data)) if r[1] == Opcode.METADATA
+                          and data[r[0] + 13:r[0] + 20] == b"rosbag2")
+    (name_length,) = struct.unpack_from("<I", data, pos + 9)
+    struct.pack_into("<I", data, pos + 9 + 4 + name_length, length + 1000)
+    broken = tmp_path / "overrun.mcap"
+    broken.write_bytes(bytes(data))
+    contents = read_demonstration_bag(broken)
+    assert len(contents.warnings) == 1
+    assert contents.warnings[0].startswith(f"unreadable metadata record at byte {pos} skipped")
+    assert_same_demo(contents.demonstration, demo)  # every frame, from the records after it
+    assert contents.metadata["task"] == "stack_boxes"
 
 
 def test_garbage_missing_and_wrong_topic_raise_bag_error(tmp_path: Path, bag: Path) -> None:

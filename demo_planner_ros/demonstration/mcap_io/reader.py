@@ -6,12 +6,16 @@ from __future__ import annotations
 import json
 import os
 import struct
-import zlib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
 from typing import Any
+
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from demo_planner_ros.demonstration.mcap_io.frames import DemoFrameData, frame_from_message, frames_to_demonstration
 from demo_planner_ros.demonstration.mcap_io.layout import (
@@ -25,6 +29,8 @@ from demo_planner_ros.demonstration.mcap_io.layout import (
 )
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, InputFileError, path_exists, read_regular_file
+
+_OPCODES = {int(op) for op in Opcode}
 
 
 @dataclass
@@ -48,99 +54,83 @@ class BagContents:
 class _Scan:
     """Records of one linear pass over an MCAP file."""
 
-    schemas: dict[int, Any] = field(default_factory=dict)
-    channels: dict[int, Any] = field(default_factory=dict)
-    messages: dict[int, list[Any]] = field(default_factory=dict)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: dict[int, list[Message]] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-    orphans: int = 0
+
+    def take(self, record: Any) -> None:
+        if isinstance(record, Schema):
+            self.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            self.channels[record.id] = record
+        elif isinstance(record, Message):
+            self.messages.setdefault(record.channel_id, []).append(record)
+        elif isinstance(record, Metadata):
+            self.metadata[record.name] = dict(record.metadata)
 
 
-class _Truncated(Exception):
-    pass
+class _RecordStream:
+    """The top-level records of an MCAP file in order (mcap's StreamReader, chunks left whole), with
+    the byte offset of the record being read: where damage starts, and where reading resumes."""
 
+    def __init__(self, buf: bytes):
+        self.buf = buf
+        self.offset = len(MCAP_MAGIC)
 
-def _split_records(buf: bytes, pos: int, end: int):
-    """Yield (offset, opcode, body) of the records in buf[pos:end]; _Truncated at a cut record."""
-    while pos < end:
-        if end - pos < 9:
-            raise _Truncated(pos)
-        opcode = buf[pos]
-        (length,) = struct.unpack_from("<Q", buf, pos + 1)
-        if length > end - pos - 9:
-            raise _Truncated(pos)
-        yield pos, opcode, buf[pos + 9: pos + 9 + length]
-        pos += 9 + length
+    def records(self) -> Iterator[Any]:
+        source = BytesIO(self.buf)
+        source.seek(self.offset)
+        # A record longer than the file is a cut or corrupted one (the default limit is 4 GiB).
+        reader = StreamReader(source, skip_magic=True, emit_chunks=True, record_size_limit=len(self.buf))
+        for record in reader.records:
+            # StreamReader reads a record's fields from the file, not from its declared length: a
+            # corrupted field length reads into the next records. Such a record is refused here, and
+            # reading resumes after its declared length. (Unknown opcodes are skipped unyielded, so
+            # the record at `offset` is then not the one yielded: no check.)
+            opcode, length = struct.unpack_from("<BQ", self.buf, self.offset)
+            if opcode in _OPCODES and source.tell() != self.offset + 9 + length:
+                raise ValueError(f"its fields take {source.tell() - self.offset - 9} bytes, its length says {length}")
+            yield record
+            self.offset = source.tell()
 
 
 def _scan_mcap(buf: bytes) -> _Scan:
-    from mcap.data_stream import ReadDataStream
-    from mcap.opcode import Opcode
-    from mcap.records import Channel, Message, Metadata, Schema
-
+    """One pass over the data section. A damaged chunk (bad compressed data, CRC mismatch) or a record
+    whose fields do not parse is skipped with a warning; records of unknown opcodes are skipped as
+    MCAP readers do; a record that runs past the end of the file ends the pass (truncation)."""
     scan = _Scan()
-    known = {int(op) for op in Opcode}
-
-    def take(opcode: int, body: bytes) -> None:
-        stream = ReadDataStream(BytesIO(body))
-        if opcode == Opcode.SCHEMA:
-            s = Schema.read(stream)
-            scan.schemas[s.id] = s
-        elif opcode == Opcode.CHANNEL:
-            c = Channel.read(stream)
-            scan.channels[c.id] = c
-        elif opcode == Opcode.MESSAGE:
-            m = Message.read(stream, len(body))
-            scan.messages.setdefault(m.channel_id, []).append(m)
-        elif opcode == Opcode.METADATA:
-            md = Metadata.read(stream)
-            scan.metadata[md.name] = dict(md.metadata)
-
-    def take_chunk(body: bytes) -> None:
-        # Chunk: start, end (u64), uncompressed size (u64), crc (u32), compression (str), records.
-        _, _, size, crc = struct.unpack_from("<QQQI", body, 0)
-        (clen,) = struct.unpack_from("<I", body, 28)
-        compression = body[32:32 + clen].decode()
-        (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-        data = body[40 + clen: 40 + clen + dlen]
-        if len(data) != dlen:
-            raise ValueError("chunk data is shorter than its declared length")
-        if compression == "zstd":
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        elif compression == "lz4":
-            import lz4.frame
-            data = lz4.frame.decompress(data)
-        elif compression:
-            raise ValueError(f"unsupported chunk compression {compression!r}")
-        if crc and zlib.crc32(data) != crc:
-            raise ValueError("chunk CRC mismatch")
-        for _, opcode, rec in _split_records(data, 0, len(data)):
-            take(opcode, rec)
-
-    try:
-        for offset, opcode, body in _split_records(buf, len(MCAP_MAGIC), len(buf)):
-            if opcode == Opcode.DATA_END or opcode == Opcode.FOOTER:
-                return scan  # the summary only repeats what the data section held
-            if opcode not in known and opcode < 0x80:
-                scan.warnings.append(f"invalid record (opcode {opcode:#x}) at byte {offset} of {len(buf)}; "
-                                     "bag is corrupted from there, reading stopped")
-                return scan
-            try:
-                if opcode == Opcode.CHUNK:
-                    take_chunk(body)
-                else:
-                    take(opcode, body)
-            except Exception as exc:  # noqa: BLE001 -- one bad record must not lose the rest
-                what = Opcode(opcode).name.lower() if opcode in known else f"opcode {opcode:#x}"
-                scan.warnings.append(f"unreadable {what} record at byte {offset} skipped "
-                                     f"({type(exc).__name__}: {exc})")
-    except _Truncated as cut:
-        scan.warnings.append(f"bag is truncated (or a record length is corrupted): the record at byte "
-                             f"{cut.args[0]} of {len(buf)} runs past the end; kept the frames before it")
-        return scan
-    scan.warnings.append("bag ends without a data-end record or footer; it may be truncated")
-    return scan
+    stream = _RecordStream(buf)
+    while True:
+        try:
+            for record in stream.records():
+                if isinstance(record, (DataEnd, Footer)):
+                    return scan  # the summary only repeats what the data section held
+                if not isinstance(record, Chunk):
+                    scan.take(record)
+                    continue
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except Exception as exc:  # noqa: BLE001 -- one bad chunk must not lose the rest
+                    scan.warnings.append(f"unreadable chunk record at byte {stream.offset} skipped "
+                                         f"({type(exc).__name__}: {exc})")
+                    continue
+                for r in inner:
+                    scan.take(r)
+        except (EndOfFile, struct.error, RecordLengthLimitExceeded):
+            if stream.offset >= len(buf):
+                scan.warnings.append("bag ends without a data-end record or footer; it may be truncated")
+            else:
+                scan.warnings.append(f"bag is truncated (or a record length is corrupted): the record at byte "
+                                     f"{stream.offset} of {len(buf)} runs past the end; kept the frames before it")
+            return scan
+        except Exception as exc:  # noqa: BLE001 -- one bad record must not lose the rest
+            opcode, length = struct.unpack_from("<BQ", buf, stream.offset)
+            what = Opcode(opcode).name.lower() if opcode in _OPCODES else f"opcode {opcode:#x}"
+            scan.warnings.append(f"unreadable {what} record at byte {stream.offset} skipped "
+                                 f"({type(exc).__name__}: {exc})")
+            stream.offset += 9 + length  # opcode (1 byte), length (8), then the record
 
 
 def _resolve_bag_file(path: Path) -> Path:
