@@ -1,11 +1,13 @@
-"""Progress of a sweep on stderr: a redrawn bar on a terminal, one plain line per run otherwise (logs,
-CI, pipes)."""
+"""Progress of a sweep on stderr: tqdm's bar on a terminal, one plain line per run otherwise (logs,
+CI, pipes: a redrawn bar would be noise there)."""
 
 from __future__ import annotations
 
 import sys
 import time
 from typing import Any, TextIO
+
+from tqdm import tqdm
 
 
 def format_duration(seconds: float) -> str:
@@ -16,19 +18,34 @@ def format_duration(seconds: float) -> str:
 
 
 class ProgressBar:
-    def __init__(self, total: int, stream: TextIO | None = None, width: int = 28,
-                 tty: bool | None = None) -> None:
-        self.total = total
+    """Counts finished runs; `total` may be set after construction (a resumed sweep runs fewer)."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, tty: bool | None = None) -> None:
         self.done = 0
         self.successes = 0
         self.failures = 0
         self.stream = stream if stream is not None else sys.stderr
-        self.width = width
         self.tty = self.stream.isatty() if tty is None else tty
         self.start = time.monotonic()
+        # Elapsed time and ETA at the throughput so far (which counts parallel workers by itself).
+        self._bar = tqdm(total=total, file=self.stream, unit="run", dynamic_ncols=True, mininterval=0.0,
+                         disable=not self.tty, bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs{postfix}, "
+                         "elapsed {elapsed}, ETA {remaining}", postfix="0 solved, 0 failed")
+        self._total = total
+
+    @property
+    def total(self) -> int:
+        return self._total
+
+    @total.setter
+    def total(self, value: int) -> None:
+        self._total = value
+        if self.tty:
+            self._bar.total = value
+            self._bar.refresh()
 
     def eta(self) -> float | None:
-        """Seconds left at the throughput so far (counts parallel workers by itself)."""
+        """Seconds left at the throughput so far."""
         if self.done == 0:
             return None
         return (time.monotonic() - self.start) / self.done * (self.total - self.done)
@@ -47,19 +64,16 @@ class ProgressBar:
         else:
             self.failures += 1
         if self.tty:
-            filled = int(self.width * self.done / self.total) if self.total else self.width
-            bar = "#" * filled + "-" * (self.width - filled)
-            self.stream.write(f"\r[{bar}] {self.line()}\x1b[K")
+            self._bar.set_postfix_str(f"{self.successes} solved, {self.failures} failed", refresh=False)
+            self._bar.update(1)
             if self.done >= self.total:
-                self.stream.write("\n")
-        else:
-            what = (f"{record['task']}/{record['robot']}/pose {record['robot_pose_id']}/seed {record['seed']}/"
-                    f"{record['planner']}: {'solved' if record.get('success') else 'failed'} in "
-                    f"{record.get('planning_time', 0.0):.2f} s")
-            self.stream.write(f"[{self.line()}] {what}\n")
+                self._bar.close()
+            return
+        what = (f"{record['task']}/{record['robot']}/pose {record['robot_pose_id']}/seed {record['seed']}/"
+                f"{record['planner']}: {'solved' if record.get('success') else 'failed'} in "
+                f"{record.get('planning_time', 0.0):.2f} s")
+        self.stream.write(f"[{self.line()}] {what}\n")
         self.stream.flush()
 
     def finish(self) -> None:
-        if self.tty and self.done < self.total:
-            self.stream.write("\n")
-            self.stream.flush()
+        self._bar.close()
