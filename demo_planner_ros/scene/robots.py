@@ -13,8 +13,6 @@ meshes, as the benchmark does, at about twice the cost).
 from __future__ import annotations
 
 import functools
-import itertools
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 import coal
@@ -240,11 +238,6 @@ def _fuse_capsules(geom: pin.GeometryModel) -> None:
                 geom.removeGeometryObject(name)
 
 
-def _disabled_pairs(srdf_path) -> set[frozenset[str]]:
-    root = ET.parse(srdf_path).getroot()
-    return {frozenset((e.get("link1"), e.get("link2"))) for e in root.iter("disable_collisions")}
-
-
 def _link_of(model: pin.Model, geom: pin.GeometryObject) -> str:
     return model.frames[geom.parentFrame].name
 
@@ -277,14 +270,11 @@ def _template(name: str, exact_meshes: bool) -> _Template:
 
     _fuse_capsules(geom)
 
-    disabled = _disabled_pairs(MODELS_DIR / f"{name}.srdf")
+    # Every pair of bodies on different joints (bodies on one joint are rigidly attached to each
+    # other), less the SRDF's disable_collisions pairs.
+    geom.addAllCollisionPairs()
+    pin.removeCollisionPairs(model, geom, str(MODELS_DIR / f"{name}.srdf"), False)
     objs = geom.geometryObjects
-    for i, j in itertools.combinations(range(len(objs)), 2):
-        if objs[i].parentJoint == objs[j].parentJoint:
-            continue   # rigidly attached to each other
-        if frozenset((_link_of(model, objs[i]), _link_of(model, objs[j]))) in disabled:
-            continue
-        geom.addCollisionPair(pin.CollisionPair(i, j))
 
     hand = model.getFrameId(spec.gripper_link)
     hand_frame = model.frames[hand]

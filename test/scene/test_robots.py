@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+import xml.etree.ElementTree as ET
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -114,6 +117,23 @@ def test_base_pose_moves_gripper_and_geometries_by_exactly_that_transform(name):
 
 
 @pytest.mark.parametrize("name", ROBOT_NAMES)
+@pytest.mark.parametrize("exact_meshes", [False, True])
+def test_self_collision_pairs_are_the_srdfs_complement_in_order(name, exact_meshes):
+    """pin.removeCollisionPairs keeps what the hand-written loop kept: every pair of geometries on
+    different joints, in index order, but the SRDF's disable_collisions link pairs."""
+    template = _template(name, exact_meshes)
+    model, geom = template.model, template.collision_model
+    root = ET.parse(MODELS_DIR / f"{name}.srdf").getroot()
+    disabled = {frozenset((e.get("link1"), e.get("link2"))) for e in root.iter("disable_collisions")}
+    assert disabled
+    objs = geom.geometryObjects
+    link = lambda i: model.frames[objs[i].parentFrame].name
+    expected = [(i, j) for i, j in itertools.combinations(range(len(objs)), 2)
+                if objs[i].parentJoint != objs[j].parentJoint and frozenset((link(i), link(j))) not in disabled]
+    assert [(p.first, p.second) for p in geom.collisionPairs] == expected
+    assert len(expected) == GEOMS_PAIRS[name][1]
+
+
 def test_hand_and_base_geometry_ids(name):
     robot = load_robot(name)
     geoms = robot.collision_model.geometryObjects
