@@ -134,6 +134,7 @@ def test_self_collision_pairs_are_the_srdfs_complement_in_order(name, exact_mesh
     assert len(expected) == GEOMS_PAIRS[name][1]
 
 
+@pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_hand_and_base_geometry_ids(name):
     robot = load_robot(name)
     geoms = robot.collision_model.geometryObjects
