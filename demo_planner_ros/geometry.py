@@ -127,6 +127,26 @@ def pose_from_dict(d: dict, what: str = "pose") -> pin.SE3:
     return se3_from_xyz_quat(d["xyz"], d.get("quat_xyzw", [0.0, 0.0, 0.0, 1.0]), what)
 
 
+def rotation_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
+    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices (pinocchio: scipy's Rotation
+    would pull in scipy.spatial, 0.3-1 s of import that a benchmark job's 2 s budget cannot spare,
+    and segmentation, which runs in every job, calls this)."""
+    return np.array([pin.Quaternion(q).toRotationMatrix() for q in quats_xyzw]).reshape(-1, 3, 3)
+
+
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """Nearest rotation (Frobenius norm) to a 3x3 matrix."""
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def rotation_angles(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Angles (rad) between one rotation and each of (k, 3, 3) rotations."""
+    cos = (np.einsum("ij,kij->k", reference, rotations) - 1.0) / 2.0
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
 def rotation_angle(r1: np.ndarray, r2: np.ndarray) -> float:
     """Angle (rad) of the relative rotation r1^T r2."""
     return float(np.linalg.norm(pin.log3(r1.T @ r2)))

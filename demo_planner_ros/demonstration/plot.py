@@ -18,6 +18,7 @@ import numpy as np
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
+from demo_planner_ros.geometry import rotation_matrices, se3_of_xyzquat
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
@@ -83,13 +84,6 @@ def _shape_outline(shape: Shape, pose_rotation: np.ndarray, pose_translation: np
     return out
 
 
-def _rotation(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def _keyframes(demo: Demonstration, truth: Demonstration | None) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
     """(object index, time, grasp pose, release pose) per grasp run (truth, else debounced noisy)."""
     source = truth if truth is not None else demo
@@ -123,17 +117,9 @@ def _display_positions(demo: Demonstration, centre: np.ndarray | None) -> np.nda
     out = demo.poses[..., :3].copy()
     if centre is not None and ROBOT_PLATFORM in demo.object_ids:
         j = demo.object_ids.index(ROBOT_PLATFORM)
-        q = demo.poses[j, :, 3:]
-        u, w = q[:, :3], q[:, 3:]
-        c = np.cross(u, np.broadcast_to(centre, u.shape))
-        out[j] += centre + 2.0 * (w * c + np.cross(u, c))
+        valid = np.all(np.isfinite(demo.poses[j]), axis=1)
+        out[j, valid] += rotation_matrices(demo.poses[j, valid, 3:]) @ centre
     return out
-
-
-def _pose_of(v: np.ndarray):
-    import pinocchio as pin
-
-    return pin.SE3(_rotation(v[3:] / np.linalg.norm(v[3:])), np.asarray(v[:3], float))
 
 
 def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | None = None,
@@ -277,7 +263,7 @@ def _draw_platform(ax3, ax2, source: Demonstration, surface, task: Task | None, 
     if valid.size == 0:
         return
     for f, style in ((int(valid[0]), "-"), (int(valid[-1]), "--")):
-        link = _pose_of(source.poses[j, f])
+        link = se3_of_xyzquat(source.poses[j, f])
         for polygon in surface.polygons:
             world = np.asarray(polygon) @ link.rotation.T + link.translation
             ring = np.vstack([world, world[:1]])

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
+from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, nearest_rotation, rotation_angles, rotation_matrices
 from demo_planner_ros.scene.placement import (
     DEFAULT_GAP,
     SNAP_MAX_DISTANCE,
@@ -113,26 +113,7 @@ class Segmentation:
 
 
 # ---------------------------------------------------------------------------------------------------
-# Small geometry (vectorized where it runs per frame)
-
-
-def _rotation_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
-    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices (pinocchio: scipy's Rotation
-    would pull in scipy.spatial, 0.3-1 s of import that a benchmark job's 2 s budget cannot spare)."""
-    return np.array([pin.Quaternion(q).toRotationMatrix() for q in quats_xyzw]).reshape(-1, 3, 3)
-
-
-def project_to_so3(m: np.ndarray) -> np.ndarray:
-    """Nearest rotation (Frobenius norm) to a 3x3 matrix."""
-    u, _, vt = np.linalg.svd(m)
-    d = np.sign(np.linalg.det(u @ vt)) or 1.0
-    return u @ np.diag([1.0, 1.0, d]) @ vt
-
-
-def _angles_to(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-    """Angles (rad) between one rotation and each of (k, 3, 3) rotations."""
-    cos = (np.einsum("ij,kij->k", reference, rotations) - 1.0) / 2.0
-    return np.arccos(np.clip(cos, -1.0, 1.0))
+# Robust statistics (the rotation helpers are geometry's)
 
 
 def _mad_threshold(values: np.ndarray, k: float, floor: float) -> float:
@@ -151,13 +132,13 @@ def robust_pose(translations: np.ndarray, rotations: np.ndarray, k: float = 3.0
     the mean translation and the chordal L2 mean rotation. Returns (t, R, inlier mask).
     """
     t_ref = np.median(translations, axis=0)
-    r_ref = project_to_so3(np.median(rotations, axis=0))
+    r_ref = nearest_rotation(np.median(rotations, axis=0))
     dist = np.linalg.norm(translations - t_ref, axis=1)
-    angle = _angles_to(r_ref, rotations)
+    angle = rotation_angles(r_ref, rotations)
     inliers = (dist <= _mad_threshold(dist, k, 1e-3)) & (angle <= _mad_threshold(angle, k, np.radians(0.5)))
     if not inliers.any():  # cannot happen with the floors above, kept as a guard
         inliers[:] = True
-    return translations[inliers].mean(axis=0), project_to_so3(rotations[inliers].sum(axis=0)), inliers
+    return translations[inliers].mean(axis=0), nearest_rotation(rotations[inliers].sum(axis=0)), inliers
 
 
 def make_snapper(object_types: dict[str, ObjectType], supports: Sequence[ContactSurface],
@@ -394,14 +375,14 @@ def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationPa
     if k == 0:
         return poses, frames
     w = params.in_hand_window
-    rotations = _rotation_matrices(poses[:, 3:])
+    rotations = rotation_matrices(poses[:, 3:])
     keep = np.ones(k, dtype=bool)
     for j in range(k):
         lo, hi = max(0, j - w), min(k, j + w + 1)
         t_med = np.median(poses[lo:hi, :3], axis=0)
-        r_med = project_to_so3(np.median(rotations[lo:hi], axis=0))
+        r_med = nearest_rotation(np.median(rotations[lo:hi], axis=0))
         keep[j] = (np.linalg.norm(poses[j, :3] - t_med) <= params.in_hand_max_translation
-                   and _angles_to(r_med, rotations[j:j + 1])[0] <= params.in_hand_max_rotation)
+                   and rotation_angles(r_med, rotations[j:j + 1])[0] <= params.in_hand_max_rotation)
     kept = poses[keep].copy()
     kept[kept[:, 6] < 0, 3:] *= -1.0  # one quaternion sign (w >= 0), as geometry.xyzquat_from_se3
     return kept, frames[keep]
@@ -514,7 +495,7 @@ def _moving_supports(demo: Demonstration, surfaces: Mapping[str, ContactSurface]
                 f"{', '.join(f'{a}-{b}' for a, b in held)}; a support is moved by the robot, not grasped")
         named = ContactSurface(f"{m}/{surface.name}", surface.polygons)
         rotations = np.tile(np.eye(3), (demo.num_frames, 1, 1))
-        rotations[valid[row]] = _rotation_matrices(poses[row, valid[row], 3:])
+        rotations[valid[row]] = rotation_matrices(poses[row, valid[row], 3:])
         out.append(_MovingSupport(m, row, named, support_set([named]).polygons[0], poses[row, :, :3], rotations,
                                   valid[row], make_snapper(object_types, [named], params.gap,
                                                            params.support_distance)))
@@ -533,7 +514,7 @@ def _resting_pose(oid: str, row: int, settled: np.ndarray, span: tuple[int, int]
     comes back is estimator noise: a warning). If several fit (a support that does not move during
     the span), the snap that corrects the estimate least wins."""
     world_t = poses[row, settled, :3]
-    world_r = _rotation_matrices(poses[row, settled, 3:])
+    world_r = rotation_matrices(poses[row, settled, 3:])
     options: list[tuple[str | None, np.ndarray, np.ndarray]] = []  # (frame, translations, rotations)
     world_motion = _rest_motion(settled, world_t, params.motion_window)
     moved: list[tuple[str | None, _RestMotion, np.ndarray, np.ndarray]] = []  # frames where it does not rest
