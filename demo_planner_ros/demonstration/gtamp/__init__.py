@@ -73,11 +73,3 @@ from demo_planner_ros.demonstration.gtamp.subgoals import (
     subgoal_breaks,
 )
 from demo_planner_ros.demonstration.gtamp.waiter import tray_calibration
-
-__all__ = [
-    "BENCHMARK_INITIAL_Q", "BENCHMARK_ROBOTS", "DEFAULT_FPS", "OBJECT_NAMES", "RECORDING_SEGMENTATION",
-    "SUBGOAL_PRECISION", "SUPPORTED_FURNITURE", "SUPPORTED_OBJECTS", "GraspRun", "GtampImportError",
-    "GtampRecording", "ImportResult", "PlacementInfo", "PoseCheck", "benchmark_start_q", "check_start_goal",
-    "grasp_runs", "import_gtamp", "import_recording", "load_pickle", "read_recording", "read_robot_poses",
-    "recording_from_dict", "robot_name", "same_pose", "subgoal_breaks", "tray_calibration",
-]

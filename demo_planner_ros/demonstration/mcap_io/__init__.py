@@ -30,9 +30,3 @@ from demo_planner_ros.demonstration.mcap_io.layout import (
 from demo_planner_ros.demonstration.mcap_io.reader import BagContents, read_demonstration_bag
 from demo_planner_ros.demonstration.mcap_io.schema import full_message_definition
 from demo_planner_ros.demonstration.mcap_io.writer import write_demonstration_bag
-
-__all__ = [
-    "DEFAULT_CHUNK_SIZE", "DEMO_FRAME_TYPE", "FRAMES_TOPIC", "GROUND_TRUTH_TOPIC", "LAYOUT_METADATA_NAME",
-    "METADATA_NAME", "BagContents", "BagError", "DemoFrameData", "demonstration_to_frames",
-    "frames_to_demonstration", "full_message_definition", "read_demonstration_bag", "write_demonstration_bag",
-]

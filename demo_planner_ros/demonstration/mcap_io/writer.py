@@ -7,15 +7,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+from demo_planner_ros.demonstration.mcap_io import layout as bag_layout
 from demo_planner_ros.demonstration.mcap_io.frames import demonstration_to_frames, frame_to_message, seconds_to_ns
-from demo_planner_ros.demonstration.mcap_io.layout import (
-    DEFAULT_CHUNK_SIZE,
-    DEMO_FRAME_TYPE,
-    FRAMES_TOPIC,
-    GROUND_TRUTH_TOPIC,
-    LAYOUT_METADATA_NAME,
-    METADATA_NAME,
-)
 from demo_planner_ros.demonstration.mcap_io.schema import full_message_definition
 from demo_planner_ros.demonstration.model import Demonstration
 
@@ -23,7 +16,7 @@ from demo_planner_ros.demonstration.model import Demonstration
 def write_demonstration_bag(path: str | os.PathLike, demo: Demonstration,
                             ground_truth: Demonstration | None = None, task: str = "",
                             frame_id: str = "world", extra_metadata: Mapping[str, str] | None = None,
-                            chunk_size: int = DEFAULT_CHUNK_SIZE) -> Path:
+                            chunk_size: int = bag_layout.DEFAULT_CHUNK_SIZE) -> Path:
     """Write `demo` (and `ground_truth`) as DemoFrame messages on FRAMES_TOPIC (GROUND_TRUTH_TOPIC).
 
     log_time = publish_time = frame time in ns; the two topics are interleaved in time like a live
@@ -35,9 +28,9 @@ def write_demonstration_bag(path: str | os.PathLike, demo: Demonstration,
     from mcap_ros2.writer import Writer
 
     path = Path(path)
-    streams = [(FRAMES_TOPIC, demonstration_to_frames(demo, frame_id))]
+    streams = [(bag_layout.FRAMES_TOPIC, demonstration_to_frames(demo, frame_id))]
     if ground_truth is not None:
-        streams.append((GROUND_TRUTH_TOPIC, demonstration_to_frames(ground_truth, frame_id)))
+        streams.append((bag_layout.GROUND_TRUTH_TOPIC, demonstration_to_frames(ground_truth, frame_id)))
     # Messages as (log_time, order, topic, frame); validates the times before anything is written.
     timeline = sorted((seconds_to_ns(f.stamp), k, j, topic, f)
                       for k, (topic, frames) in enumerate(streams) for j, f in enumerate(frames))
@@ -46,9 +39,9 @@ def write_demonstration_bag(path: str | os.PathLike, demo: Demonstration,
     meta["task"] = task or meta.get("task", "")
     meta["frame_id"] = frame_id
     meta.update({str(k): str(v) for k, v in (extra_metadata or {}).items()})
-    layout = {FRAMES_TOPIC: json.dumps(list(demo.object_ids))}
+    layout = {bag_layout.FRAMES_TOPIC: json.dumps(list(demo.object_ids))}
     if ground_truth is not None:
-        layout[GROUND_TRUTH_TOPIC] = json.dumps(list(ground_truth.object_ids))
+        layout[bag_layout.GROUND_TRUTH_TOPIC] = json.dumps(list(ground_truth.object_ids))
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
@@ -56,10 +49,11 @@ def write_demonstration_bag(path: str | os.PathLike, demo: Demonstration,
         with open(tmp, "wb") as stream:
             writer = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
             # Metadata first: it lands before the chunks and survives a truncation.
-            writer.add_metadata(METADATA_NAME, meta)
-            writer.add_metadata(LAYOUT_METADATA_NAME, layout)
+            writer.add_metadata(bag_layout.METADATA_NAME, meta)
+            writer.add_metadata(bag_layout.LAYOUT_METADATA_NAME, layout)
             writer.add_metadata("rosbag2", _rosbag2_metadata(timeline, meta))
-            schema = writer.register_msgdef(DEMO_FRAME_TYPE, full_message_definition(DEMO_FRAME_TYPE))
+            frame_type = bag_layout.DEMO_FRAME_TYPE
+            schema = writer.register_msgdef(frame_type, full_message_definition(frame_type))
             for seq, (ns, _, _, topic, frame) in enumerate(timeline):
                 writer.write_message(topic, schema, frame_to_message(frame), log_time=ns,
                                      publish_time=ns, sequence=seq)
@@ -85,7 +79,7 @@ def _rosbag2_metadata(timeline: list[tuple], meta: Mapping[str, str]) -> dict[st
         "duration": {"nanoseconds": end - start}, "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": len(timeline),
         "topics_with_message_count": [
-            {"topic_metadata": {"name": topic, "type": DEMO_FRAME_TYPE, "serialization_format": "cdr",
+            {"topic_metadata": {"name": topic, "type": bag_layout.DEMO_FRAME_TYPE, "serialization_format": "cdr",
                                 "offered_qos_profiles": [], "type_description_hash": ""},
              "message_count": n} for topic, n in counts.items()],
         "compression_format": "", "compression_mode": "", "relative_file_paths": [], "files": [],

@@ -52,10 +52,3 @@ from demo_planner_ros.demonstration.synthesis.platform import (
 )
 from demo_planner_ros.demonstration.synthesis.route import MAX_LIFT, CarryReport
 from demo_planner_ros.geometry import quaternion_angles as quat_angle  # the name importers use
-
-__all__ = [
-    "MAX_LIFT", "PLATFORM_ID", "CarryReport", "DriveReport", "PathCheck", "PathChecker", "Synthesis",
-    "SynthParams", "SynthesisError", "add_noise", "check_demonstration", "check_platform_drives",
-    "minimum_jerk", "platform_robot", "platform_start_pose", "platform_surface", "quat_angle",
-    "surface_centre", "synthesize", "synthesize_with_report", "tray_object_type",
-]
