@@ -67,6 +67,32 @@ def xyzquat_from_se3(pose: pin.SE3) -> np.ndarray:
     return v
 
 
+def se3_of_xyzquat(v: Sequence[float]) -> pin.SE3:
+    """SE3 from a 7-vector x y z qx qy qz qw, the quaternion normalized, nothing checked: for poses
+    the core made itself, in loops where `se3_from_xyzquat`'s checks would cost."""
+    q = np.asarray(v[3:], float)
+    return pin.SE3(pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix(), np.asarray(v[:3], float))
+
+
+def slerp_xyzw(q0: Sequence[float], q1: Sequence[float], u: np.ndarray) -> np.ndarray:
+    """(k, 4) quaternions x y z w on the shortest arc from q0 (u = 0) to q1 (u = 1), at the k
+    parameters u (Eigen's slerp through pinocchio; for a half turn, where both arcs are as short, it
+    turns the way q1's sign gives, as scipy's Slerp does not always)."""
+    a, b = pin.Quaternion(np.asarray(q0, float)), pin.Quaternion(np.asarray(q1, float))
+    return np.array([a.slerp(float(s), b).coeffs() for s in np.asarray(u, float)]).reshape(-1, 4)
+
+
+def quaternion_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angles (rad) between (..., 4) unit quaternions x y z w, pairwise."""
+    from scipy.spatial.transform import Rotation
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    shape = np.broadcast_shapes(a.shape, b.shape)[:-1]
+    ra = Rotation.from_quat(np.broadcast_to(a, (*shape, 4)).reshape(-1, 4))
+    rb = Rotation.from_quat(np.broadcast_to(b, (*shape, 4)).reshape(-1, 4))
+    return (ra.inv() * rb).magnitude().reshape(shape)
+
+
 def se3_from_matrix(matrix: np.ndarray, what: str = "pose") -> pin.SE3:
     """SE3 from a 4x4 homogeneous matrix; re-orthonormalizes small float errors, refuses big ones."""
     m = np.asarray(matrix, dtype=float)
@@ -99,6 +125,26 @@ def pose_from_dict(d: dict, what: str = "pose") -> pin.SE3:
         quat = pin.Quaternion(pin.rpy.rpyToMatrix(rpy)).coeffs()
         return se3_from_xyz_quat(d["xyz"], quat, what)
     return se3_from_xyz_quat(d["xyz"], d.get("quat_xyzw", [0.0, 0.0, 0.0, 1.0]), what)
+
+
+def rotation_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
+    """(k, 4) unit quaternions x y z w -> (k, 3, 3) rotation matrices (pinocchio: scipy's Rotation
+    would pull in scipy.spatial, 0.3-1 s of import that a benchmark job's 2 s budget cannot spare,
+    and segmentation, which runs in every job, calls this)."""
+    return np.array([pin.Quaternion(q).toRotationMatrix() for q in quats_xyzw]).reshape(-1, 3, 3)
+
+
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """Nearest rotation (Frobenius norm) to a 3x3 matrix."""
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt)) or 1.0
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def rotation_angles(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Angles (rad) between one rotation and each of (k, 3, 3) rotations."""
+    cos = (np.einsum("ij,kij->k", reference, rotations) - 1.0) / 2.0
+    return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def rotation_angle(r1: np.ndarray, r2: np.ndarray) -> float:
