@@ -19,6 +19,7 @@ from collections import defaultdict
 import numpy as np
 
 from demo_planner_ros.planning import planner as planner_module
+from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, parse_overrides, plan
 from demo_planner_ros.planning.rrt import MultiTreeRRT
 
 
@@ -101,9 +102,9 @@ def main(argv: list[str] | None = None) -> int:
         return made[-1]
 
     planner_module.MultiTreeRRT = factory
-    params = dict(p.split("=", 1) for p in args.param)
-    outcome = planner_module.plan(args.task, args.robot, args.robot_pose, planner=args.planner, seed=args.seed,
-                                  max_planning_time=args.max_time, params=params)
+    config = PlannerConfig().with_overrides(parse_overrides(args.param))
+    outcome = plan(PlanRequest(args.task, args.robot, args.robot_pose, planner=args.planner, seed=args.seed,
+                               max_planning_time=args.max_time, config=config))
     rrt = made[0]
     states = rrt.graph.states
     print(f"{args.task} {args.robot} pose {args.robot_pose} {args.planner} seed {args.seed}: "

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from demo_planner_ros.demonstration.gtamp_import import benchmark_start_q, check_start_goal, import_gtamp
-from demo_planner_ros.scene.base_poses import check_base_pose, sample_base_poses
+from demo_planner_ros.planning.base_poses import check_base_pose, sample_base_poses
 from demo_planner_ros.scene.task import load_task, save_task
 
 ROOT = Path(__file__).resolve().parent.parent

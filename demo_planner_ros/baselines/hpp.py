@@ -32,56 +32,28 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from demo_planner_ros.baselines.hpp_export import export_scene
+from demo_planner_ros.baselines.hpp_settings import VARIANTS, HppSettings
 from demo_planner_ros.geometry import pose_to_dict, se3_from_xyzquat, xyzquat_from_se3
+from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.graph import State
 from demo_planner_ros.planning.path import ManipulationPath, Step, path_length
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
-from demo_planner_ros.planning.validation import DEFAULT_PARAMS as VALIDATION, validate_path
+from demo_planner_ros.planning.validation import validate_path
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.scene import Grasp
 
-if TYPE_CHECKING:   # planner.py imports this module: PlanOutcome is imported lazily at run time
-    from demo_planner_ros.planning.planner import PlanOutcome
-
-VARIANTS = ("hpp", "hpp_shortcut")
 KILL_MARGIN = 1.0          # s after the time limit before the worker is killed
 POLL_PERIOD = 0.05         # s between checks of the worker, the clock and the cancel token
 RESERVE = 0.3              # s the worker keeps after HPP's time out to sample and write the path
 MAX_PROBLEMS = 5           # validation problems quoted in a failure message
 EVENT_TOLERANCE = 1e-6     # rad: HPP's consecutive elementary paths share their end (about 1e-12 here)
-
-
-@dataclass
-class HppSettings:
-    """Set-up of the HPP run (see hpp_worker's docstring for why each choice)."""
-
-    variant: str = "hpp"
-    # HPP Discretized path validation step (path parameter). On shelf_1 poses 0-4 x 6 seeds, 0.01 /
-    # 0.005 / 0.002 had 2 / 1 / 0 of 30 paths refused by our validation (a collision HPP stepped
-    # over) at median solve+set-up times of 0.6 / 0.9 / 2.1 s.
-    validation_step: float = 0.005
-    sample_step: float = 0.04           # rad per joint between returned samples (our limit: 0.05)
-    placement_margin: float = 1e-3      # m
-    preplace_distance: float = 0.03     # m, as our planner's lift height
-    # HPP progressive path projector step (0 = none). Without it HPP accepted a lay-down path whose
-    # projection jumps between IK branches (0.14 rad between samples 1/4096 apart); no time cost.
-    projector_step: float = 0.1
-    straight_approach: bool = True
-    straight_lift: bool = True
-    # SRDF gripper clearance. HPP's pre-grasp distance is gripper + handle clearance; 0 makes it the
-    # handle clearance alone, the approach distance of our own planner. None = the robot's 0.08 m
-    # (the benchmark SRDF): 0.155 m for the cracker box, which puts the shelf_1 goal out of reach
-    # of the Panda at pose 1 (no pre-grasp IK for any handle; with 0 it solves in about 1 s).
-    gripper_clearance: float | None = 0.0
 
 
 def hpp_prefix() -> Path | None:
@@ -124,8 +96,9 @@ def _state_of(hpp_state: str) -> tuple[str, str] | None:
 
 
 def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.ndarray,
-                         segment: np.ndarray) -> tuple[ManipulationPath, int]:
-    """Our path format from HPP samples; returns (path, number of grasps)."""
+                         segment: np.ndarray, max_waypoint_step: float) -> tuple[ManipulationPath, int]:
+    """Our path format from HPP samples; returns (path, number of grasps). `max_waypoint_step`: the
+    validation's, the spacing of the finger motions added at both ends."""
     scene = problem.scene
     robot_ranks = np.asarray(result["robot_ranks"], dtype=int)
     object_ranks = list(result["object_ranks"])
@@ -200,11 +173,11 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
                 action, oid, hname = "transit", "", ""
             emit(action, oid, hname, max(start, 0), end)
     out.steps = steps
-    _start_and_end_at_task_start(scene, out)
+    _start_and_end_at_task_start(scene, out, max_waypoint_step)
     return out, grasps
 
 
-def _start_and_end_at_task_start(scene, path: ManipulationPath) -> None:
+def _start_and_end_at_task_start(scene, path: ManipulationPath, max_waypoint_step: float) -> None:
     """HPP keeps the fingers locked open over its whole graph, but the task starts (and ends) at its
     start q, where the benchmark's recordings have the fingers closed: add the finger motion from
     that q to HPP's first one and back from HPP's last one, as transit steps. Only finger joints are
@@ -224,7 +197,7 @@ def _start_and_end_at_task_start(scene, path: ManipulationPath) -> None:
     if finger_motion_only(first_q):
         # q_start .. HPP's first q, at most the validation's waypoint step apart (one step for 0.04 m).
         added = [dict(path.waypoints[0], q=[float(v) for v in q]) for q in
-                 interpolate(q_start, first_q, VALIDATION.max_waypoint_step)[:-1]]
+                 interpolate(q_start, first_q, max_waypoint_step)[:-1]]
         path.waypoints[:0] = added
         for st in path.steps:
             st["first_point"] += len(added)
@@ -238,7 +211,7 @@ def _start_and_end_at_task_start(scene, path: ManipulationPath) -> None:
     if finger_motion_only(last_q):
         begin = len(path.waypoints) - 1
         path.waypoints += [dict(path.waypoints[-1], q=[float(v) for v in q]) for q in
-                           interpolate(last_q, q_start, VALIDATION.max_waypoint_step, include_start=False)]
+                           interpolate(last_q, q_start, max_waypoint_step, include_start=False)]
         end = len(path.waypoints) - 1
         if path.steps and path.steps[-1]["action"] == "transit":
             path.steps[-1]["last_point"] = end
@@ -299,22 +272,26 @@ def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
 
 
 def _fail(message: str, **fields) -> PlanOutcome:
-    from demo_planner_ros.planning.planner import PlanOutcome
-
     return PlanOutcome(False, message, "hpp", **fields)
 
 
-def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termination, p,
-                  variant: str | None = None, settings: HppSettings | None = None,
-                  keep_files: str | Path | None = None) -> PlanOutcome:
+def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanRequest,
+          termination: Termination) -> PlanOutcome:
+    """The registry's entry point (`api.Solver`)."""
+    return plan_with_hpp(problem, request.seed, termination, request.config)
+
+
+def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termination,
+                  config: PlannerConfig | None = None, variant: str | None = None,
+                  settings: HppSettings | None = None, keep_files: str | Path | None = None) -> PlanOutcome:
     """Solve the task's start -> goal with HPP in a subprocess; never raises for planning failures.
 
-    `p` (PlannerParams) gives the variant and the trajectory's sample period; `variant` ("hpp" or "hpp_shortcut")
-    overrides `settings.variant`; `keep_files` copies the exported scene and HPP's output there."""
-    from demo_planner_ros.planning.planner import PlanOutcome
-
-    settings = settings or HppSettings()
-    variant = variant or getattr(p, "hpp_variant", None) or settings.variant
+    `config` gives the HPP settings (its `hpp` section, unless `settings` are given), the timing and
+    the validation; `variant` ("hpp" or "hpp_shortcut") overrides the settings' variant;
+    `keep_files` copies the exported scene and HPP's output there."""
+    config = config or PlannerConfig()
+    settings = settings or config.hpp
+    variant = variant or settings.variant
     if variant not in VARIANTS:
         raise ValueError(f"unknown HPP variant {variant!r} (variants: {', '.join(VARIANTS)})")
     warnings = list(problem.warnings) + ["HPP sees only the start and goal, not the demonstration"]
@@ -382,8 +359,9 @@ def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termina
 
         validate_start = time.perf_counter()
         data = np.load(out_dir / "path.npz")
-        path, grasps = to_manipulation_path(problem, result, data["q"], data["segment"])
-        report = validate_path(path, VALIDATION, task=problem.scene.task, max_problems=MAX_PROBLEMS)
+        path, grasps = to_manipulation_path(problem, result, data["q"], data["segment"],
+                                            config.validation.max_waypoint_step)
+        report = validate_path(path, config.validation, task=problem.scene.task, max_problems=MAX_PROBLEMS)
         outcome.profile["validate_s"] = time.perf_counter() - validate_start
         outcome.path_length = path_length(path.configurations())
         outcome.path_length_before_shortcut = outcome.path_length
@@ -396,7 +374,7 @@ def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termina
         outcome.path = path
         outcome.steps = path.steps
         try:
-            outcome.trajectory = hpp_trajectory(problem, path, TimingParams(sample_period=p.sample_period))
+            outcome.trajectory = hpp_trajectory(problem, path, config.timing)
         except (RuntimeError, ValueError) as exc:
             warnings.append(f"no time parameterization of HPP's path: {exc}")
         shortcut = " after HPP's RandomShortcut" if result.get("optimized") else ""

@@ -1,6 +1,6 @@
 """One benchmark run in a process of its own: `python -m demo_planner_ros.benchmark.job < spec.json`.
 
-Reads a `RunSpec` as JSON on stdin, calls `planning.planner.plan(...)` and writes the record as one
+Reads a `RunSpec` as JSON on stdin, calls `planning.api.plan(...)` and writes the record as one
 line `RESULT <json>` on stdout. The parent (`executors.run_job`) kills this process at the spec's
 time limit plus grace, so a planner that hangs or crashes costs one record, never the sweep.
 
@@ -18,6 +18,7 @@ import time
 from typing import Any
 
 from demo_planner_ros.benchmark.records import STATUS_ERROR, RunSpec, failure_record, make_record, split_variant
+from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, plan
 
 RESULT_PREFIX = "RESULT "
 TEST_HOOKS_ENV = "DEMO_PLANNER_BENCH_TEST_HOOKS"
@@ -40,13 +41,12 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
     """Plan one run in this process and return its record (bad input -> a failure record)."""
     if spec.planner in TEST_PLANNERS and test_hooks_enabled():
         _run_test_hook(spec.planner)
-    from demo_planner_ros.planning.planner import plan
-
     start = time.perf_counter()
     try:
-        outcome = plan(spec.task, robot=spec.robot, robot_pose_id=spec.robot_pose_id, demonstration=None,
-                       planner=split_variant(spec.planner)[0], seed=spec.seed, max_planning_time=spec.max_time,
-                       params=spec.params or None)
+        outcome = plan(PlanRequest(spec.task, robot=spec.robot, robot_pose_id=spec.robot_pose_id,
+                                   planner=split_variant(spec.planner)[0], seed=spec.seed,
+                                   max_planning_time=spec.max_time,
+                                   config=PlannerConfig().with_overrides(spec.params)))
     except (ValueError, ImportError) as exc:   # bad input, or a planner whose backend is not installed
         return failure_record(spec, STATUS_ERROR, f"error: {exc}", time.perf_counter() - start)
     wall = time.perf_counter() - start

@@ -25,11 +25,12 @@ from typing import Any
 import numpy as np
 
 from demo_planner_ros.benchmark.records import read_results, split_variant
+from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, canonical_name, plan, planner_entry
 
-PLANNER_ORDER = ("demo_guided", "keypoint", "hpp")
+PLANNER_ORDER = PLANNERS   # the registry's order
 PLANNER_COLORS = {"demo_guided": "#1f77b4", "keypoint": "#ff7f0e", "hpp": "#2ca02c"}
-OURS = ("demo_guided", "keypoint")
-NOISE_PARAMS = ("translation_noise", "rotation_noise")
+OURS = tuple(name for name in PLANNERS if not planner_entry(name).baseline)
+NOISE_PARAMS = ("sampling.translation_sigma", "sampling.rotation_sigma")   # dotted names
 
 
 def _ordered(names: Iterable[str], order: Iterable[str] = ()) -> list[str]:
@@ -335,13 +336,10 @@ def plot_per_pose(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
 
 def noise_of(record: dict[str, Any]) -> tuple[float, float] | None:
     params = record.get("params") or {}
-    if not any(k in params for k in NOISE_PARAMS):
+    if not any(canonical_name(k) in NOISE_PARAMS for k in params):
         return None
-    from demo_planner_ros.planning.planner import PlannerParams
-
-    d = PlannerParams()
-    return (float(params.get("translation_noise", d.translation_noise)),
-            float(params.get("rotation_noise", d.rotation_noise)))
+    config = PlannerConfig().with_overrides(params)
+    return config.sampling.translation_sigma, config.sampling.rotation_sigma
 
 
 def is_noise_sweep(records: list[dict[str, Any]]) -> bool:
@@ -461,7 +459,6 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
     at most its recorded iterations: the planner is deterministic given the seed, so it solves again
     at that count or the cell gets no page (said on stdout). HPP cells get none (its paths are not
     ours to re-create). Returns cell -> file name in out_dir."""
-    from demo_planner_ros.planning.planner import plan
     from demo_planner_ros.visualization.plan_page import write_plan_page
 
     out: dict[tuple[str, str, str], str] = {}
@@ -474,9 +471,11 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
         r = solved[0]
         label = f"{task} {robot} {planner} pose {r.get('robot_pose_id', 0)} seed {r.get('seed', 0)}"
         try:
-            outcome = plan(task, robot=robot, robot_pose_id=int(r.get("robot_pose_id", 0)), planner=planner,
-                           seed=int(r.get("seed", 0)), max_planning_time=float(r.get("max_time") or 60.0),
-                           max_iterations=max(1, int(r.get("iterations", 0))), params=r.get("params") or None)
+            outcome = plan(PlanRequest(task, robot=robot, robot_pose_id=int(r.get("robot_pose_id", 0)),
+                                       planner=planner, seed=int(r.get("seed", 0)),
+                                       max_planning_time=float(r.get("max_time") or 60.0),
+                                       max_iterations=max(1, int(r.get("iterations", 0))),
+                                       config=PlannerConfig().with_overrides(r.get("params"))))
         except ValueError as exc:
             print(f"report: no 3-D page for {label}: {exc}")
             continue

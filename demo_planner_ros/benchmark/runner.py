@@ -7,7 +7,6 @@ every cell (task, robot, pose, planner) sampled with the same seeds, planners si
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import time
 from collections.abc import Callable, Iterable
@@ -15,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from demo_planner_ros.benchmark.job import TEST_PLANNERS, test_hooks_enabled
 from demo_planner_ros.benchmark.records import (
     RESULTS_FILE,
     VARIANT_SEPARATOR,
@@ -24,11 +24,14 @@ from demo_planner_ros.benchmark.records import (
     read_results,
     split_variant,
 )
+from demo_planner_ros.planning.api import PLANNERS, parse_overrides, planner_entry
+from demo_planner_ros.scene.robots import robot_spec
+from demo_planner_ros.scene.task import TaskError, load_task
 
 SWEEP_FILE = "sweep.json"
 DEFAULT_TASKS = ("shelf_1", "shelf_2", "shelf_3", "tunnel", "waiter")
 DEFAULT_ROBOTS = ("panda", "ur5", "iiwa", "kmr_iiwa")
-DEFAULT_PLANNERS = ("demo_guided", "keypoint", "hpp")
+DEFAULT_PLANNERS = PLANNERS
 
 
 def parse_list(text: str | Iterable[str]) -> list[str]:
@@ -77,15 +80,13 @@ class SweepConfig:
     def parse(cls, tasks: str, robots: str, planners: str, poses: str, seeds: str, max_time: float,
               grace: float = 20.0, params: dict[str, Any] | None = None,
               planner_seeds: Iterable[str] = (), variants: Iterable[str] = ()) -> SweepConfig:
-        from demo_planner_ros.commands.plan import parse_params
-
         named = {}
         for text in variants:
             name, sep, values = text.partition(":")
             if not sep or not name.strip() or VARIANT_SEPARATOR in name:
                 raise ValueError(f"--variant: expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. "
                                  f"linked:seed_noise=0.1), got {text!r}")
-            named[name.strip()] = parse_params([v for v in values.split(",") if v.strip()])
+            named[name.strip()] = parse_overrides([v for v in values.split(",") if v.strip()], "--variant")
         limits = {}
         for text in planner_seeds:
             planner, sep, ids = text.partition("=")
@@ -97,15 +98,16 @@ class SweepConfig:
 
 
 def _known_planners() -> tuple[str, ...]:
-    from demo_planner_ros.benchmark.job import TEST_PLANNERS, test_hooks_enabled
-    from demo_planner_ros.planning.planner import PLANNERS
-
     return PLANNERS + (TEST_PLANNERS if test_hooks_enabled() else ())
 
 
-def _robot_note(task, robot: str, spec) -> str:
-    from demo_planner_ros.scene.robots import robot_spec
+def _needs_demonstration(planner: str) -> bool:
+    """Whether a planner (or a variant of one) refuses a task without a demonstration."""
+    base = split_variant(planner)[0]
+    return base in PLANNERS and planner_entry(base).needs_demonstration
 
+
+def _robot_note(task, robot: str, spec) -> str:
     task_mobile = [r for r in task.robots if robot_spec(r).mobile]
     if spec.mobile and not task_mobile:
         return f"task {task.name} is a fixed-base task: mobile robot {robot} skipped"
@@ -128,9 +130,6 @@ def _ranges(ids: list[int]) -> str:
 def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]:
     """The runs of a sweep in sweep order. Combinations that cannot run are left out, each with one
     line in `notes`; unknown robot or planner names raise ValueError (typos, not combinations)."""
-    from demo_planner_ros.scene.robots import robot_spec
-    from demo_planner_ros.scene.task import TaskError, load_task
-
     notes = notes if notes is not None else []
     known = _known_planners()
     for planner in list(config.planners) + list(config.planner_seeds):
@@ -144,9 +143,9 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
     if config.max_time <= 0:
         raise ValueError(f"--max-time must be positive, got {config.max_time}")
     planners = list(config.planners)
-    if "hpp" in planners and importlib.util.find_spec("demo_planner_ros.baselines.hpp") is None:
-        notes.append("planner hpp: the HPP adapter (demo_planner_ros.baselines.hpp) is not installed: skipped")
-        planners.remove("hpp")
+    for planner in [p for p in planners if p in PLANNERS and not planner_entry(p).available()]:
+        notes.append(f"planner {planner}: its module ({planner_entry(planner).module}) is not installed: skipped")
+        planners.remove(planner)
 
     # (task, robot) -> (valid pose ids, planners that can run)
     cells: dict[tuple[str, str], tuple[set[int], list[str]]] = {}
@@ -159,7 +158,7 @@ def expand(config: SweepConfig, notes: list[str] | None = None) -> list[RunSpec]
         task_planners = list(planners)
         if task.demonstration is None or not task.demonstration.exists():
             where = task.demonstration if task.demonstration is not None else "none set"
-            for planner in [p for p in task_planners if split_variant(p)[0] == "demo_guided"]:
+            for planner in [p for p in task_planners if _needs_demonstration(p)]:
                 notes.append(f"task {task.name}: no demonstration bag ({where}): planner {planner} skipped")
                 task_planners.remove(planner)
         if not task_planners:

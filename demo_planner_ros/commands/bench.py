@@ -103,10 +103,10 @@ def execute_sweep(config, args: argparse.Namespace, out: str, *, quiet_notes: bo
 
 def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.benchmark.runner import SweepConfig, summarize
-    from demo_planner_ros.commands.plan import parse_params
+    from demo_planner_ros.planning.api import parse_overrides
 
     config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                               args.grace, parse_params(args.param), args.planner_seeds,
+                               args.grace, parse_overrides(args.param), args.planner_seeds,
                                args.variant)
     result, _notes = execute_sweep(config, args, args.out)
     if result is None:

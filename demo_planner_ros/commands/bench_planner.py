@@ -24,13 +24,13 @@ def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.benchmark.report import planner_table
     from demo_planner_ros.benchmark.runner import SweepConfig
     from demo_planner_ros.commands.bench import execute_sweep
-    from demo_planner_ros.commands.plan import parse_params
+    from demo_planner_ros.planning.api import parse_overrides
 
     interrupted = False
     if not args.table_only:
         config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                                   args.grace, parse_params(args.param), args.planner_seeds,
-                               args.variant)
+                                   args.grace, parse_overrides(args.param), args.planner_seeds,
+                                   args.variant)
         result, _ = execute_sweep(config, args, args.out)
         if result is None:
             return 0

@@ -6,7 +6,7 @@ import argparse
 import json
 import signal
 
-from demo_planner_ros.commands.arguments import check_planner_params, number
+from demo_planner_ros.commands.arguments import number
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -14,28 +14,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
     parser.add_argument("--robot-pose", type=number(0, integer=True), default=0,
                         help="index of the stored robot base pose")
-    parser.add_argument("--planner", default="demo_guided", help="demo_guided | keypoint | hpp")
+    # Not argparse choices: the registry (planning.api.PLANNERS) loads the planning stack, and
+    # `--help` stays instant; an unknown name is refused with the registered ones.
+    parser.add_argument("--planner", default="demo_guided", help="a registered planner: demo_guided (default), "
+                        "keypoint, hpp")
     parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=1)
     parser.add_argument("--max-time", type=number(0.0, open_lo=True), default=60.0, help="time limit in seconds (> 0)")
     parser.add_argument("--max-iterations", type=number(0, integer=True), default=0, help="0 = unlimited")
     parser.add_argument("--demonstration", default=None, help="demonstration MCAP bag (default: the task's)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                        help="planner parameter override, e.g. translation_noise=0.1 (repeatable)")
+                        help="planner parameter override by dotted or flat name, e.g. "
+                             "sampling.translation_sigma=0.1 or translation_noise=0.1 (repeatable)")
     parser.add_argument("--json", action="store_true", help="print one JSON object (no path)")
     parser.add_argument("--save-path", default=None, help="write the full path as JSON to this file")
     parser.add_argument("--save-trajectory", default=None, help="write the timed trajectory as JSON")
     parser.add_argument("--view", default=None, metavar="PLAN.html",
                         help="write the solved path as a self-contained, animated 3-D page")
-
-
-def parse_params(items: list[str]) -> dict[str, str]:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
-        out[name.strip()] = value.strip()
-    return check_planner_params(out)
 
 
 def trajectory_json(outcome) -> dict:
@@ -62,16 +56,17 @@ def print_summary(outcome) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.planning.planner import plan
+    from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, parse_overrides, plan
     from demo_planner_ros.planning.termination import CancelToken
 
+    config = PlannerConfig().with_overrides(parse_overrides(args.param))
     cancel = CancelToken()
     previous = signal.signal(signal.SIGINT, lambda *_: cancel.cancel())
     try:
-        outcome = plan(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
-                       demonstration=args.demonstration, planner=args.planner, seed=args.seed,
-                       max_planning_time=args.max_time, max_iterations=args.max_iterations,
-                       params=parse_params(args.param), cancel=cancel)
+        outcome = plan(PlanRequest(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
+                                   demonstration=args.demonstration, planner=args.planner, seed=args.seed,
+                                   max_planning_time=args.max_time, max_iterations=args.max_iterations,
+                                   config=config, cancel=cancel))
     finally:
         signal.signal(signal.SIGINT, previous)
     if args.save_path and outcome.path is not None:

@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from demo_planner_ros.geometry import pose_to_dict
-    from demo_planner_ros.scene.base_poses import sample_base_poses
+    from demo_planner_ros.planning.base_poses import sample_base_poses
     from demo_planner_ros.scene.robots import robot_spec
     from demo_planner_ros.scene.task import load_task, save_task
 
@@ -52,7 +52,7 @@ def _check_stored(task, args: argparse.Namespace) -> int:
     """One line per stored pose; exit status 1 when any fails the check."""
     import numpy as np
 
-    from demo_planner_ros.scene.base_poses import check_base_pose
+    from demo_planner_ros.planning.base_poses import check_base_pose
     from demo_planner_ros.scene.robots import robot_spec
 
     failed = 0

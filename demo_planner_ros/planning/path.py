@@ -16,6 +16,7 @@ import numpy as np
 from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.scene.collision import interpolate
+from demo_planner_ros.scene.task import TASKS_DIR
 
 Waypoint = tuple[np.ndarray, int, bool]
 
@@ -33,6 +34,11 @@ def validated_samples(q0: np.ndarray, q1: np.ndarray, waypoint_step: float, reso
     `waypoint_step`: planning checks exactly these, so a returned path passes `validate`."""
     dense = interpolate(q0, q1, waypoint_step)
     return np.concatenate([interpolate(a, b, resolution) for a, b in zip(dense, dense[1:])] or [dense])
+
+
+@dataclass(frozen=True)
+class ShortcutParams:
+    attempts: int = 150       # random shortcut tries on a solved path
 
 
 def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.Generator,
@@ -129,8 +135,6 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
 
 def task_reference(task) -> str:
     """How a saved path names its task: the bundled name, else the task file's path."""
-    from demo_planner_ros.scene.task import TASKS_DIR
-
     if task.source is None or task.source.resolve() == (TASKS_DIR / f"{task.name}.yaml").resolve():
         return task.name
     return str(task.source)

@@ -26,11 +26,15 @@ from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
 
 
-@dataclass
+@dataclass(frozen=True)
 class RrtParams:
-    eta_sample_tree: float = 0.1     # probability of sampling a transition (new tree) per iteration
+    # Probability of sampling a transition (new tree) per iteration: 0.1 beat 0.2 and 0.35 on
+    # shelf_2/3 (demo_guided, panda).
+    eta_sample_tree: float = 0.1
     extend_step: float = 0.6         # max joint-space distance of one extension
-    resolution: float = 0.01         # rad (m) per joint between collision-checked configurations
+    # rad (m) per joint between collision-checked configurations of the search and of transition
+    # samples. The returned path also passes the finer check of `ValidationParams`.
+    resolution: float = 0.01
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
     # Probability that transition IK starts at the node nearest the handle (gripper position) among
@@ -46,9 +50,12 @@ class RrtParams:
     # robot's branch joints (RobotSpec.branch_joints): its root lies on the start's IK branch.
     start_branch: float = 0.0
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
-    follow_probability: float = 0.2  # grasp-state growth that follows the demonstration (when it can)
+    # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8.
+    follow_probability: float = 0.2
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
     # nothing until a transition roots another tree in it (1.0: every state alike, as in the thesis).
+    # 0.1 against 1.0, 60 s runs, medians: iterations / 1.4 to 9.5 on shelf_2/3 panda, shelf_3 ur5
+    # and tunnel/ur5 with either planner; iiwa shelf_2 demo_guided solved 10 of 10 runs instead of 7.
     single_tree_state_weight: float = 0.1
     tracking: TrackingParams = field(default_factory=TrackingParams)
 

@@ -41,10 +41,10 @@ class UniformSampler:
         return q
 
 
-@dataclass
+@dataclass(frozen=True)
 class GuidedSamplingParams:
-    translation_sigma: float = 0.2           # m
-    rotation_sigma: float = np.deg2rad(1.0)  # rad
+    translation_sigma: float = 0.2                  # m, sigma of guided targets
+    rotation_sigma: float = float(np.deg2rad(1.0))  # rad
     # A random target need not be exact: a short descent from a nearby node is enough and cheap.
     ik_iterations: int = 30
     ik_translation_tolerance: float = 5e-3
@@ -53,7 +53,7 @@ class GuidedSamplingParams:
     # the demonstrated path (either way) from the one nearest the node's object, with small noise.
     follow_distance: float = 0.12            # m of demonstrated object travel
     follow_translation_sigma: float = 0.005  # m
-    follow_rotation_sigma: float = np.deg2rad(1.0)
+    follow_rotation_sigma: float = float(np.deg2rad(1.0))
 
 
 class DemonstrationGuidedSampler:

@@ -36,7 +36,7 @@ class TimedTrajectory:
         return self.points[-1].time if self.points else 0.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class TimingParams:
     sample_period: float = 0.05      # s between trajectory points
     jerk_factor: float = 10.0        # max jerk = factor x max acceleration (per joint)

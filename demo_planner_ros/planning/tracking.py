@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from demo_planner_ros.planning.graph import ConstraintGraph
 
 
-@dataclass
+@dataclass(frozen=True)
 class TrackingParams:
     translation_step: float = 0.02   # m of gripper travel per IK step
     rotation_step: float = 0.1       # rad of gripper rotation per IK step

@@ -22,13 +22,12 @@ from demo_planner_ros.planning.graph import ConstraintGraph, State, Transition
 from demo_planner_ros.scene.ik import InverseKinematics
 
 
-@dataclass
+@dataclass(frozen=True)
 class TransitionParams:
     # m along the support normal, tried in order: under a roof (a tunnel) the arm has no room for
     # the first, and a lower lift still clears the support.
     lift_heights: tuple[float, ...] = (0.03, 0.01, 0.005)
     approach_margin: float = 0.0       # m added to the handle clearance
-    resolution: float = 0.01           # rad per joint between checked configurations
     ik_restarts: int = 4
 
 
@@ -47,10 +46,14 @@ class TransitionSample:
 
 
 class TransitionSampler:
-    def __init__(self, graph: ConstraintGraph, ik: InverseKinematics, params: TransitionParams | None = None):
+    def __init__(self, graph: ConstraintGraph, ik: InverseKinematics, params: TransitionParams | None = None, *,
+                 resolution: float):
+        """resolution: rad per joint between checked configurations of the short segments, the
+        search's (RrtParams.resolution)."""
         self.graph = graph
         self.ik = ik
         self.params = params or TransitionParams()
+        self.resolution = resolution
         self.attempts = 0
         self.successes = 0
         # Per transition index of the graph: [successes, attempts].
@@ -108,7 +111,7 @@ class TransitionSampler:
             return None
         q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,
                               frozen=frozen)
-        if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, p.resolution):
+        if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, self.resolution):
             return None
         q_lift = self._lift(contact, q_contact, in_grasp, rng, frozen)
         if q_lift is None:
@@ -125,6 +128,6 @@ class TransitionSampler:
             lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact
             q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid,
                                    frozen=frozen)
-            if q_lift is not None and in_grasp.segment_valid(q_contact, q_lift, self.params.resolution):
+            if q_lift is not None and in_grasp.segment_valid(q_contact, q_lift, self.resolution):
                 return q_lift
         return None

@@ -42,9 +42,10 @@ from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_ta
 
 @dataclass(frozen=True)
 class ValidationParams:
-    """The one set of checker parameters: `demo-planner validate`, `plan()` and the HPP baseline use
-    these defaults, and the planner checks its motions at `resolution` between waypoints
-    `max_waypoint_step` apart, so that what it returns passes."""
+    """The checker's parameters, the `validation` section of `api.PlannerConfig`: `plan()` and the
+    HPP baseline check their paths with the request's, `demo-planner validate` with the defaults,
+    and the planner checks its motions at `resolution` between waypoints `max_waypoint_step`
+    apart, so that what it returns passes."""
 
     resolution: float = 0.005          # rad (m for prismatic joints) per joint between checked configurations
     max_waypoint_step: float = 0.05    # rad per joint between saved waypoints
@@ -60,8 +61,6 @@ class ValidationParams:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"validation parameter {name} must be a positive finite number, got {value!r}")
 
-
-DEFAULT_PARAMS = ValidationParams()
 
 
 @dataclass
@@ -116,7 +115,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
                   task: Task | str | Path | None = None, max_problems: int = 50) -> ValidationReport:
     """Check a path (in memory, or a path JSON file) against a task (a Task, a task name or YAML
     file; default: the task the path names)."""
-    p = params or DEFAULT_PARAMS
+    p = params or ValidationParams()
     if not isinstance(path, ManipulationPath):
         path = ManipulationPath.load(path)
     report = ValidationReport()

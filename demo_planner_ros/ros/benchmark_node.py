@@ -41,6 +41,7 @@ from demo_planner_ros.benchmark.records import (
     read_results,
 )
 from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep, summarize
+from demo_planner_ros.planning.api import parse_overrides
 
 PARAMETER_DESCRIPTIONS = {
     "tasks": "Comma list of bundled task names or task YAML paths to sweep.",
@@ -114,9 +115,7 @@ class ServiceExecutor:
 
 
 def _parse_params(text: str) -> dict[str, str]:
-    from demo_planner_ros.commands.plan import parse_params
-
-    return parse_params([item for item in text.split(",") if item.strip()])
+    return parse_overrides([item for item in text.split(",") if item.strip()], "planner_params:")
 
 
 class BenchmarkNode(Node):

@@ -1,4 +1,4 @@
-"""The planner node: a thin ROS 2 layer over `planning.planner.plan`.
+"""The planner node: a thin ROS 2 layer over `planning.api.plan`.
 
 Interfaces (names relative to the node, default /planner_node):
   ~/plan                 demo_planner_msgs/srv/PlanFromDemonstration: checks the request, queues a job
@@ -27,7 +27,6 @@ executor's threads stopped.
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import math
 import signal
@@ -61,7 +60,7 @@ from visualization_msgs.msg import MarkerArray
 
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
-from demo_planner_ros.planning.planner import PLANNERS, plan
+from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
 from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
@@ -82,6 +81,7 @@ MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are cappe
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
 REFUSAL_REASONS_KEPT = 5      # distinct frame-refusal reasons quoted when a request fails for them
 TRAJECTORY_JOINTS = ("all", "arm")
+PLANNER_SETTINGS = ("translation_noise", "rotation_noise")   # node parameters that set the PlannerConfig
 
 _P = ParameterType
 
@@ -110,10 +110,11 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "max_planning_time": ParameterSpec(60.0, _P.PARAMETER_DOUBLE, False,
                                        "Time limit in seconds (a float, e.g. 30.0) for requests whose "
                                        "max_planning_time is 0.", (0.001, 86400.0)),
-    "translation_noise": ParameterSpec(0.2, _P.PARAMETER_DOUBLE, False,
+    # The planner configuration's settings by their flat names (planning.api.FLAT_NAMES), defaults from it.
+    "translation_noise": ParameterSpec(PlannerConfig().get("translation_noise"), _P.PARAMETER_DOUBLE, False,
                                        "Sigma in metres of the demonstration-guided sampler's position noise.",
                                        (0.0, 10.0)),
-    "rotation_noise": ParameterSpec(float(np.deg2rad(1.0)), _P.PARAMETER_DOUBLE, False,
+    "rotation_noise": ParameterSpec(PlannerConfig().get("rotation_noise"), _P.PARAMETER_DOUBLE, False,
                                     "Sigma in radians (not degrees) of the guided sampler's rotation noise; "
                                     "default 0.01745 rad = 1 degree.", (0.0, math.pi)),
     "demonstration_topic": ParameterSpec(FRAMES_TOPIC, _P.PARAMETER_STRING, True,
@@ -183,13 +184,18 @@ def check_tunable(name: str, value: Any) -> str | None:
         return f"trajectory_joints must be one of {', '.join(TRAJECTORY_JOINTS)}, got {value!r}"
     if name == "max_planning_time" and not (math.isfinite(value) and value > 0):
         return f"max_planning_time must be > 0 s, got {value}"
-    if name in ("translation_noise", "rotation_noise") and not (math.isfinite(value) and value >= 0):
-        return f"{name} must be >= 0, got {value}"
+    if name in PLANNER_SETTINGS:
+        try:
+            PlannerConfig().with_overrides({name: value})
+        except ValueError as exc:
+            return str(exc)
     return None
 
 
-def _hpp_available() -> bool:
-    return importlib.util.find_spec("demo_planner_ros.baselines.hpp") is not None
+def _unavailable(planner: str) -> str | None:
+    """Why a registered planner cannot run in this installation (its module is missing), or None."""
+    entry = planner_entry(planner)
+    return None if entry.available() else f"planner {planner} is not available ({entry.module} is missing)"
 
 
 def _bag_file(path: Path) -> Path:
@@ -329,8 +335,8 @@ class PlannerNode(Node):
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
         if not values["frame_id"]:
             problems.append("frame_id must not be empty")
-        if values["planner"] == "hpp" and not _hpp_available():
-            problems.append("planner hpp is not available (demo_planner_ros.baselines.hpp is missing)")
+        if values["planner"] in PLANNERS and (why := _unavailable(values["planner"])):
+            problems.append(why)
         if problems:
             raise StartupError("; ".join(problems))
         return NodeConfig(**values)
@@ -457,8 +463,8 @@ class PlannerNode(Node):
         planner = request.planner.strip() or self._tunable("planner")
         if planner not in PLANNERS:
             raise RequestError(f"planner: unknown planner {planner!r} (planners: {', '.join(PLANNERS)})")
-        if planner == "hpp" and not _hpp_available():
-            raise RequestError("planner: hpp is not available in this installation")
+        if why := _unavailable(planner):
+            raise RequestError(f"planner: {why}")
         max_time = float(request.max_planning_time)
         if not math.isfinite(max_time) or max_time < 0:
             raise RequestError(f"max_planning_time must be >= 0 s (0 = the node's default), got {max_time}")
@@ -469,8 +475,7 @@ class PlannerNode(Node):
                       planner=planner, seed=int(request.seed), max_planning_time=max_time,
                       max_iterations=int(request.max_iterations),
                       wait=bool(request.wait) if wait is None else wait,
-                      params={"translation_noise": float(self._tunable("translation_noise")),
-                              "rotation_noise": float(self._tunable("rotation_noise"))})
+                      params={name: float(self._tunable(name)) for name in PLANNER_SETTINGS})
         bag = request.demonstration.strip()
         if bag:
             path = Path(bag).expanduser()
@@ -487,8 +492,8 @@ class PlannerNode(Node):
             return job
         if task.demonstration is not None and Path(task.demonstration).exists():
             job.source = f"the task's bag {task.demonstration}"
-        elif planner == "demo_guided":
-            raise RequestError(f"demonstration: planner demo_guided needs a demonstration: no frames received "
+        elif planner_entry(planner).needs_demonstration:
+            raise RequestError(f"demonstration: planner {planner} needs a demonstration: no frames received "
                                f"on {topic} "
                                f"and task {task.name} has no bag; replay one (bag_play) or give "
                                "demonstration: <bag path>")
@@ -663,11 +668,11 @@ class PlannerNode(Node):
             if job.frames is not None:
                 demonstration = frames_to_demonstration(
                     job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
-            job.outcome = plan(job.task, robot=job.robot, robot_pose_id=job.robot_pose_id,
-                               demonstration=demonstration, planner=job.planner, seed=job.seed,
-                               max_planning_time=job.max_planning_time, max_iterations=job.max_iterations,
-                               params=job.params, progress=lambda p: setattr(job, "progress", p),
-                               cancel=job.cancel)
+            job.outcome = plan(PlanRequest(
+                job.task, robot=job.robot, robot_pose_id=job.robot_pose_id, demonstration=demonstration,
+                planner=job.planner, seed=job.seed, max_planning_time=job.max_planning_time,
+                max_iterations=job.max_iterations, config=PlannerConfig().with_overrides(job.params),
+                progress=lambda p: setattr(job, "progress", p), cancel=job.cancel))
         except ValueError as exc:   # bad bag, demonstration, task...: the request's fault
             job.error = str(exc)
         except Exception as exc:  # noqa: BLE001 -- a bug must fail the job, not the node

@@ -33,7 +33,7 @@ class IkStats:
         return self.successes / self.calls if self.calls else 0.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class IkParams:
     # Grasps at a handle near furniture converge slowly (joint limits bind): 80 iterations find 3x
     # more of them than 40 (panda, side grasp on the table). Cheap targets use fewer (samplers).

@@ -14,8 +14,8 @@ import pytest
 
 from demo_planner_ros.baselines.hpp import _run_worker, hpp_prefix, plan_with_hpp
 from demo_planner_ros.baselines.hpp_export import export_scene, hull_triangles, prism_triangles
+from demo_planner_ros.planning.api import PlannerConfig
 from demo_planner_ros.planning.path import ManipulationPath
-from demo_planner_ros.planning.planner import PlannerParams
 from demo_planner_ros.planning.problem import build_problem
 from demo_planner_ros.planning.termination import CancelToken, Termination
 from demo_planner_ros.planning.validation import validate_path
@@ -133,7 +133,7 @@ def test_exported_robot_collides_with_our_hulls_not_its_meshes(tmp_path):
 
 def test_solves_tiny_task_and_passes_validation(tiny_task):
     problem = _problem(tiny_task)
-    outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerParams())
+    outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerConfig())
     assert outcome.success, outcome.message
     assert outcome.planner == "hpp" and "[hpp;" in outcome.message
     assert outcome.iterations > 0 and outcome.num_grasps >= 1 and outcome.path_length > 0
@@ -158,11 +158,11 @@ def test_solves_tiny_task_and_passes_validation(tiny_task):
     assert np.linalg.norm(start - end) == pytest.approx(0.3, abs=2e-3)
 
     # Same seed, same run (HPP's sampler is seeded through rand()).
-    again = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerParams())
+    again = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerConfig())
     assert again.iterations == outcome.iterations
     assert again.path_length == pytest.approx(outcome.path_length, rel=1e-9)
 
-    short = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerParams(), variant="hpp_shortcut")
+    short = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerConfig(), variant="hpp_shortcut")
     assert short.success, short.message
     assert short.planner == "hpp" and "[hpp_shortcut;" in short.message
     assert short.path_length <= outcome.path_length + 1e-9
@@ -177,7 +177,7 @@ def test_path_starts_and_ends_at_the_task_start_q_with_closed_fingers(tmp_path):
         "  panda:\n", f"  panda:\n    start_q: {closed}\n"))
     problem = _problem(task)
     assert np.array_equal(problem.scene.start_configuration(), closed)
-    outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerParams())
+    outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerConfig())
     assert outcome.success, outcome.message
     q = outcome.path.configurations()
     fingers = list(problem.scene.robot.finger_q_indices)
@@ -196,7 +196,7 @@ def test_time_limit_is_honoured():
     problem = _problem("tunnel")
     termination = Termination(max_time=2.5)
     started = time.perf_counter()
-    outcome = plan_with_hpp(problem, 0, termination, PlannerParams())
+    outcome = plan_with_hpp(problem, 0, termination, PlannerConfig())
     elapsed = time.perf_counter() - started
     assert not outcome.success
     assert "time" in outcome.message
@@ -209,7 +209,7 @@ def test_cancel_stops_the_worker():
     timer = threading.Timer(0.8, token.cancel)
     timer.start()
     started = time.perf_counter()
-    outcome = plan_with_hpp(problem, 0, Termination(max_time=60, cancel=token), PlannerParams())
+    outcome = plan_with_hpp(problem, 0, Termination(max_time=60, cancel=token), PlannerConfig())
     elapsed = time.perf_counter() - started
     timer.cancel()
     assert not outcome.success and outcome.message.startswith("cancelled")

@@ -371,7 +371,7 @@ def test_cli_import_then_plan_inputs(tmp_path: Path, shelf_files, capsys) -> Non
 def test_imported_recording_plans_between_its_exact_subgoals(tmp_path: Path, shelf_files) -> None:
     """The benchmark's checker wants the path to start and end at the subgoals (1 mm) with the robot
     at its initial q (1e-4): imported tasks plan between their own placements, not re-estimated ones."""
-    from demo_planner_ros.planning.planner import plan
+    from demo_planner_ros.planning.api import PlanRequest, plan
     from demo_planner_ros.planning.validation import validate_path
 
     demo_pkl, poses_pkl = shelf_files
@@ -379,7 +379,7 @@ def test_imported_recording_plans_between_its_exact_subgoals(tmp_path: Path, she
     result = import_gtamp(demo_pkl, {"panda": poses_pkl}, "shelf_test", tmp_path / "out")
     task = load_task(result.yaml_path)
     assert task.key_poses == "task"
-    outcome = plan(task, "panda", 0, planner="demo_guided", seed=1, max_planning_time=30)
+    outcome = plan(PlanRequest(task, "panda", 0, planner="demo_guided", seed=1, max_planning_time=30))
     assert outcome.success, outcome.message
     first, last = outcome.path.waypoints[0], outcome.path.waypoints[-1]
     subgoals = data["subgoal_objects_poses"][0]

@@ -8,9 +8,10 @@ import pinocchio as pin
 import pytest
 
 from demo_planner_ros.geometry import se3_from_xyzquat
+from demo_planner_ros.planning.api import PlanRequest, plan
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.planner import plan
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
+from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, UniformSampler
 from demo_planner_ros.planning.tracking import TrackingParams, track
 from demo_planner_ros.planning.transitions import TransitionParams, TransitionSampler
@@ -28,7 +29,7 @@ def shelf_1():
 
 def _lifted_grasp(graph: ConstraintGraph, ik: InverseKinematics, rng: np.random.Generator):
     """A valid grasp-state configuration (the lift of a sampled grasp) and its state."""
-    transitions = TransitionSampler(graph, ik)
+    transitions = TransitionSampler(graph, ik, resolution=RrtParams().resolution)
     for state in graph.grasps[0]:
         grasp = next(t for t in graph.transitions if t.grasp == state and t.kind == "grasp")
         for _ in range(20):
@@ -105,7 +106,7 @@ def test_a_lower_lift_sets_the_box_down_under_the_tunnel_roof():
     release = next(t for t in graph.transitions
                    if t.kind == "release" and t.step == 0 and t.grasp.grasp.handle.name == "handleYpx")
     ik = InverseKinematics(scene.robot)
-    sampler = TransitionSampler(graph, ik)
+    sampler = TransitionSampler(graph, ik, resolution=RrtParams().resolution)
     placed_z = sampler.object_pose(release).translation[2]
     rng = np.random.default_rng(1)
     lifts = []
@@ -116,11 +117,11 @@ def test_a_lower_lift_sets_the_box_down_under_the_tunnel_roof():
             lifts.append(scene.held_object_pose(q_lift, state.grasp.handle).translation[2] - placed_z)
     assert lifts, "no release of the box inside the tunnel"
     assert min(lifts) < 0.01 and all(h > 0.004 for h in lifts)
-    only_high = TransitionSampler(graph, ik, TransitionParams(lift_heights=(0.03,)))
+    only_high = TransitionSampler(graph, ik, TransitionParams(lift_heights=(0.03,)), resolution=RrtParams().resolution)
     assert all(only_high.sample(release, np.random.default_rng(s)) is None for s in range(30))
 
 
 def test_demonstration_following_solves_the_tunnel_regrasp_for_ur5_at_pose_2():
-    outcome = plan("tunnel", "ur5", 2, planner="demo_guided", seed=1, max_planning_time=120)
+    outcome = plan(PlanRequest("tunnel", "ur5", 2, planner="demo_guided", seed=1, max_planning_time=120))
     assert outcome.success, outcome.message
     assert outcome.num_grasps == 2

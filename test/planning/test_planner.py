@@ -14,10 +14,11 @@ import yaml
 
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.geometry import se3_from_xyzquat
+from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, plan
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import ManipulationPath
-from demo_planner_ros.planning.planner import plan
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
+from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
 from demo_planner_ros.planning.termination import CancelToken
 from demo_planner_ros.planning.validation import validate_path
@@ -27,7 +28,7 @@ from demo_planner_ros.scene.task import TASKS_DIR, load_task, task_from_dict
 
 
 def test_one_object_task_merges_trees_and_returns_a_valid_executable_path():
-    outcome = plan("shelf_1", "panda", 1, planner="demo_guided", seed=1, max_planning_time=30)
+    outcome = plan(PlanRequest("shelf_1", "panda", 1, planner="demo_guided", seed=1, max_planning_time=30))
     assert outcome.success, outcome.message
     assert outcome.num_grasps == 1 and outcome.num_trees >= 2
     assert 0 < outcome.path_length <= outcome.path_length_before_shortcut + 1e-9
@@ -48,7 +49,7 @@ def test_one_object_task_merges_trees_and_returns_a_valid_executable_path():
 @pytest.mark.parametrize("task, planner, pose", [("shelf_2", "demo_guided", 0), ("tunnel", "keypoint", 0),
                                                  ("tunnel", "demo_guided", 1)])
 def test_returned_paths_pass_validate(task, planner, pose):
-    outcome = plan(task, "panda", pose, planner=planner, seed=2, max_planning_time=60)
+    outcome = plan(PlanRequest(task, "panda", pose, planner=planner, seed=2, max_planning_time=60))
     assert outcome.success, outcome.message
     report = validate_path(outcome.path)
     assert report.valid, report.problems
@@ -58,7 +59,7 @@ def test_returned_paths_pass_validate(task, planner, pose):
 
 
 def test_validate_finds_a_tampered_path(tmp_path):
-    outcome = plan("shelf_1", "panda", 0, planner="keypoint", seed=1, max_planning_time=30)
+    outcome = plan(PlanRequest("shelf_1", "panda", 0, planner="keypoint", seed=1, max_planning_time=30))
     assert outcome.success
     data = outcome.path.to_json()
     # Move the resting object in the middle of the path and push one waypoint into the table.
@@ -79,8 +80,8 @@ def test_cancel_stops_a_long_run_quickly():
 
     def run():
         # The tunnel's object cannot cross without the intermediate placement: no plan exists here.
-        result["outcome"] = plan(_task_without_tunnel_stop(), "panda", 0, planner="keypoint", seed=1,
-                                 max_planning_time=120, cancel=cancel)
+        result["outcome"] = plan(PlanRequest(_task_without_tunnel_stop(), "panda", 0, planner="keypoint", seed=1,
+                                 max_planning_time=120, cancel=cancel))
 
     thread = threading.Thread(target=run)
     thread.start()
@@ -102,9 +103,9 @@ def _task_without_tunnel_stop():
 
 
 def test_same_seed_same_path_and_other_seed_differs():
-    a = plan("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60)
-    b = plan("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60)
-    c = plan("shelf_2", "panda", 1, planner="demo_guided", seed=4, max_planning_time=60)
+    a = plan(PlanRequest("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60))
+    b = plan(PlanRequest("shelf_2", "panda", 1, planner="demo_guided", seed=3, max_planning_time=60))
+    c = plan(PlanRequest("shelf_2", "panda", 1, planner="demo_guided", seed=4, max_planning_time=60))
     assert a.success and b.success and c.success
     assert a.iterations == b.iterations
     assert np.array_equal(a.path.configurations(), b.path.configurations())
@@ -117,7 +118,7 @@ def test_unreachable_goal_fails_naming_the_object_and_placement():
     data["furniture"][1]["pose"]["xyz"][0] += 2.0
     data["objects"][0]["placements"][1]["pose"]["xyz"][0] += 2.0
     data.pop("demonstration")
-    outcome = plan(task_from_dict(data), "panda", 0, planner="keypoint", seed=1, max_planning_time=20)
+    outcome = plan(PlanRequest(task_from_dict(data), "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
     assert not outcome.success
     assert "cracker_box" in outcome.message and "goal placement" in outcome.message
     assert outcome.planning_time < 20      # called infeasible by the reachability check, not at the time limit
@@ -129,7 +130,7 @@ def test_invalid_start_is_reported():
     data["objects"][0]["placements"][0]["support"] = "table"
     data.pop("demonstration")
     task = task_from_dict(data)
-    outcome = plan(task, "panda", 0, planner="keypoint", seed=1, max_planning_time=10)
+    outcome = plan(PlanRequest(task, "panda", 0, planner="keypoint", seed=1, max_planning_time=10))
     assert not outcome.success and "start" in outcome.message
 
 
@@ -187,7 +188,7 @@ def test_plan_cli_json_and_save_path(tmp_path, capsys):
 
 
 def test_waiter_path_with_objects_riding_on_the_moving_base_validates():
-    outcome = plan("waiter", "kmr_iiwa", 0, planner="keypoint", seed=1, max_planning_time=90)
+    outcome = plan(PlanRequest("waiter", "kmr_iiwa", 0, planner="keypoint", seed=1, max_planning_time=90))
     assert outcome.success, outcome.message
     assert outcome.num_grasps >= 6
     report = validate_path(outcome.path)
@@ -204,7 +205,7 @@ def test_real_recording_plans_and_its_trajectory_starts_and_ends_at_the_benchmar
     """gtamp_shelf_0 (a real recording) starts with the fingers closed, as the benchmark's robots do:
     the validated path and the published trajectory both start and end there, and the fingers
     hold the cracker box at its grasp width in between."""
-    outcome = plan("gtamp_shelf_0", "panda", 0, planner="demo_guided", seed=1, max_planning_time=60)
+    outcome = plan(PlanRequest("gtamp_shelf_0", "panda", 0, planner="demo_guided", seed=1, max_planning_time=60))
     assert outcome.success, outcome.message
     scene = Scene(load_task("gtamp_shelf_0"), "panda", 0)
     start = scene.start_configuration()
@@ -229,7 +230,7 @@ def test_transitions_open_the_fingers_of_a_seed_that_has_them_closed():
     start = scene.start_configuration()
     fingers = list(scene.robot.finger_q_indices)
     assert np.all(start[fingers] == 0.0)
-    sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+    sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
     rng = np.random.default_rng(0)
     releases = [t for t in graph.transitions if t.step == 0 and t.kind == "release"]
     sample = next((s for _ in range(25) for t in releases if (s := sampler.sample(t, rng, seed_q=start))), None)
@@ -242,12 +243,12 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     """gtamp_shelf_2 from the benchmark's Panda pose 0: the standing mustard bottle's side handles
     are out of reach. One round of attempts alone gives up at once; by default the check goes on for
     a quarter of the time limit, then names the object, the placement and the rounds."""
-    once = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
-                params={"reachability_time_share": 0.0})
+    once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
+                config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
     assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
     assert "rounds" not in once.message
     # A 5 s budget: a round takes 0.5-1.5 s here, so a loaded machine still runs several.
-    retried = plan("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20)
+    retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
     assert "rounds" in retried.message and 5.0 <= retried.planning_time < 20.0
 
@@ -255,13 +256,13 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
 def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nearer_strays():
     """seed_ik_from_nodes: transition IK starts from the trees it has to join. A tree rooted on an
     earlier sample lies nearer the handle, but on a redundant arm it may be on another IK branch."""
-    from demo_planner_ros.planning.rrt import MultiTreeRRT, RrtParams
+    from demo_planner_ros.planning.rrt import MultiTreeRRT
     from demo_planner_ros.planning.transitions import TransitionSampler
 
     scene = Scene(load_task("shelf_1"), "iiwa", 0)
     graph = ConstraintGraph(scene, list(scene.task.sequence))
     robot = scene.robot
-    transitions = TransitionSampler(graph, InverseKinematics(robot))
+    transitions = TransitionSampler(graph, InverseKinematics(robot), resolution=RrtParams().resolution)
     uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices})
     rng = np.random.default_rng(3)
     rrt = MultiTreeRRT(graph, uniform, transitions, rng, RrtParams(seed_ik_from_nodes=1.0, seed_ik_from_start=0.0))
@@ -285,14 +286,14 @@ def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nea
 def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
     """reachability_order: on shelf_2 (Panda) some handles of each object cannot be grasped or
     released at all; handle_by_handle spends all their attempts before trying the next handle."""
-    from demo_planner_ros.planning.planner import find_pick_transitions
+    from demo_planner_ros.planning.reachability import find_pick_transitions
     from demo_planner_ros.planning.transitions import TransitionSampler
 
     scene = Scene(load_task("shelf_2"), "panda", 0)
     graph = ConstraintGraph(scene, list(scene.task.sequence))
     counts = {}
     for order in ("handle_by_handle", "handles_in_turn"):
-        sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
             samples, why = find_pick_transitions(graph, sampler, j, np.random.default_rng(1), 25,
                                                  scene.start_configuration(), order=order)
@@ -304,5 +305,5 @@ def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
         counts[order] = sampler.attempts
     assert counts["handles_in_turn"] * 2 <= counts["handle_by_handle"], counts
     with pytest.raises(ValueError, match="unknown reachability order"):
-        find_pick_transitions(graph, TransitionSampler(graph, InverseKinematics(scene.robot)), 0,
-                              np.random.default_rng(1), 1, scene.start_configuration(), order="random")
+        find_pick_transitions(graph, sampler, 0, np.random.default_rng(1), 1, scene.start_configuration(),
+                              order="random")

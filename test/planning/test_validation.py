@@ -1,6 +1,6 @@
 """`validate` applies every rule of the benchmark's path checker: a real planned path passes, and the
 same path tampered with to break one rule is refused with a message naming the rule, the waypoint
-and the object. Also: plan() never reports a path validate refuses, and bad input is a clear error."""
+and the object. Also: plan(PlanRequest()) never reports a path validate refuses, and bad input is a clear error."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ import pytest
 
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.geometry import se3_from_xyzquat, xyzquat_from_se3
+from demo_planner_ros.planning.api import PlanOutcome, PlanRequest, plan
 from demo_planner_ros.planning.path import ManipulationPath
-from demo_planner_ros.planning.planner import PlanOutcome, _require_valid, plan
+from demo_planner_ros.planning.planner import _require_valid
 from demo_planner_ros.planning.problem import END_PLACEMENT_TOLERANCE, build_problem, load_demonstration
 from demo_planner_ros.planning.validation import ValidationParams, validate_path
 from demo_planner_ros.scene.scene import Scene
@@ -25,7 +26,7 @@ from demo_planner_ros.scene.task import TaskError, load_task
 @pytest.fixture(scope="module")
 def planned() -> ManipulationPath:
     """A real path with two objects: each is held once while the other rests (shelf_2, 1.5-4 s)."""
-    outcome = plan("shelf_2", "panda", 0, planner="demo_guided", seed=2, max_planning_time=60)
+    outcome = plan(PlanRequest("shelf_2", "panda", 0, planner="demo_guided", seed=2, max_planning_time=60))
     assert outcome.success, outcome.message
     return outcome.path
 
@@ -131,7 +132,7 @@ def test_plan_reports_failure_when_validation_refuses(planned):
     path = _copy(planned)
     path.waypoints[0]["q"][0] += 0.01
     outcome = PlanOutcome(True, "solved", "demo_guided", path=path)
-    _require_valid(outcome, Scene(load_task("shelf_2"), "panda", 0))
+    _require_valid(outcome, Scene(load_task("shelf_2"), "panda", 0), ValidationParams())
     assert not outcome.success and outcome.trajectory is None
     assert outcome.message.startswith("the path failed validation: start/goal configuration: waypoint 0")
 

@@ -114,9 +114,9 @@ def test_sweep_through_the_planner_node_service(ros_domain, tmp_path):
         assert record["via"] == "service" and record["success"] and record["path_length"] > 0
         assert set(RECORD_KEYS) <= set(record)
         # End to end through the service, the same plan as in-process (deterministic given the seed).
-        from demo_planner_ros.planning.planner import plan
+        from demo_planner_ros.planning.api import PlanRequest, plan
 
-        direct = plan("shelf_1", "panda", 0, planner="keypoint", seed=1, max_planning_time=20.0)
+        direct = plan(PlanRequest("shelf_1", "panda", 0, planner="keypoint", seed=1, max_planning_time=20.0))
         assert (record["iterations"], record["num_grasps"]) == (direct.iterations, direct.num_grasps)
         assert abs(record["path_length"] - direct.path_length) < 1e-3
     finally:

@@ -11,7 +11,7 @@ from visualization_msgs.msg import Marker
 
 from demo_planner_ros.demonstration.mcap_io import DemoFrameData
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, pose_distance
-from demo_planner_ros.planning.planner import plan
+from demo_planner_ros.planning.api import PlanRequest, plan
 from demo_planner_ros.ros.conversions import (
     FieldError,
     FrameError,
@@ -102,7 +102,7 @@ def test_frame_checks() -> None:
 @pytest.fixture(scope="module")
 def solved():
     """A real keypoint plan of shelf_1 (panda, pose 0, no demonstration: the task's placements)."""
-    outcome = plan("shelf_1", "panda", 0, None, "keypoint", seed=1, max_planning_time=20)
+    outcome = plan(PlanRequest("shelf_1", "panda", 0, None, "keypoint", seed=1, max_planning_time=20))
     assert outcome.success, outcome.message
     return outcome
 

@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.planner import find_pick_transitions
+from demo_planner_ros.planning.reachability import find_pick_transitions
+from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.placement import placement_error
@@ -53,7 +54,7 @@ def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robo
         q0 = scene.start_configuration()
         assert graph.checker(graph.start_state).is_valid(q0), (pose_id, "start")
         assert graph.checker(graph.goal_state).is_valid(q0), (pose_id, "goal")
-        sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
             samples, why = find_pick_transitions(graph, sampler, j, rng, 40, q0)
             assert why is None, f"pose {pose_id}: {why}"
@@ -105,7 +106,7 @@ def test_arm_through_the_table_is_a_collision():
 def test_held_object_collides_but_not_with_the_fingers():
     scene = Scene(load_task("shelf_1"), "panda", 0)
     graph = ConstraintGraph(scene)
-    sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+    sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
     samples, why = find_pick_transitions(graph, sampler, 0, np.random.default_rng(2), 25, scene.start_configuration())
     assert why is None
     sample = next(s for s in samples if s.transition.kind == "grasp")
@@ -211,7 +212,7 @@ def test_waiter_task_loads_and_every_pick_is_executable_for_the_mobile_robot():
         q0 = scene.start_configuration()
         assert graph.checker(graph.start_state).is_valid(q0)
         assert graph.checker(graph.goal_state).is_valid(q0)
-        sampler = TransitionSampler(graph, InverseKinematics(scene.robot))
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
             samples, why = find_pick_transitions(graph, sampler, j, rng, 40, q0)
             assert why is None, f"pose {pose_id}: {why}"

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from demo_planner_ros.planning.planner import plan
+from demo_planner_ros.planning.api import PlanRequest, plan
 from demo_planner_ros.visualization.browser import BrowserUnavailable, find_chromium, offline_browser
 from demo_planner_ros.visualization.plan_page import write_plan_page
 
@@ -32,7 +32,7 @@ CHANGED_LEVEL = 40        # levels (0-255) in some colour channel for a pixel to
 
 @pytest.fixture(scope="module")
 def page_file(tmp_path_factory) -> Path:
-    outcome = plan("shelf_1", planner="keypoint", seed=1, max_planning_time=30)
+    outcome = plan(PlanRequest("shelf_1", planner="keypoint", seed=1, max_planning_time=30))
     assert outcome.success, outcome.message
     return write_plan_page(outcome.path, tmp_path_factory.mktemp("page") / "plan.html").out
 

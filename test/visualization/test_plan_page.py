@@ -18,8 +18,8 @@ import umsgpack
 from demo_planner_ros import cli
 from demo_planner_ros.benchmark.job import run_spec
 from demo_planner_ros.benchmark.records import RunSpec
+from demo_planner_ros.planning.api import PlanRequest, plan
 from demo_planner_ros.planning.path import ManipulationPath
-from demo_planner_ros.planning.planner import plan
 from demo_planner_ros.scene.objects import grasp_width
 from demo_planner_ros.visualization.plan_page import (
     FINGER_MOTION_S,
@@ -34,7 +34,7 @@ BAG = Path(__file__).resolve().parents[2] / "bags" / "shelf_1.mcap"
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory) -> Path:
-    outcome = plan("shelf_1", planner="keypoint", seed=1, max_planning_time=30)
+    outcome = plan(PlanRequest("shelf_1", planner="keypoint", seed=1, max_planning_time=30))
     assert outcome.success, outcome.message
     out = tmp_path_factory.mktemp("plan") / "shelf_1.json"
     outcome.path.save(out)

@@ -11,6 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.reachability import find_pick_transitions
+from demo_planner_ros.planning.rrt import RrtParams
+from demo_planner_ros.planning.tracking import straight_carry_reach
+from demo_planner_ros.planning.transitions import TransitionSampler
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Task, TaskError
 
 
@@ -31,14 +38,6 @@ def with_base_pose(task: Task, robot: str, pose: pin.SE3) -> Task:
 def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Generator,
                     attempts_per_end: int = 15) -> PoseCheck:
     """Whether the robot at `pose` can start, end, and do every grasp and release of the task."""
-    # Imported here: planning builds on scene, not the other way round, except for this check.
-    from demo_planner_ros.planning.graph import ConstraintGraph
-    from demo_planner_ros.planning.planner import find_pick_transitions
-    from demo_planner_ros.planning.tracking import straight_carry_reach
-    from demo_planner_ros.planning.transitions import TransitionSampler
-    from demo_planner_ros.scene.ik import InverseKinematics
-    from demo_planner_ros.scene.scene import Scene
-
     scene = Scene(with_base_pose(task, robot, pose), robot, 0)
     graph = ConstraintGraph(scene)
     q0 = scene.start_configuration()
@@ -47,7 +46,7 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
         if not checker.is_valid(q0):
             return PoseCheck(False, f"{name} configuration in collision: {checker.collisions(q0)[:2]}")
     ik = InverseKinematics(scene.robot)
-    sampler = TransitionSampler(graph, ik)
+    sampler = TransitionSampler(graph, ik, resolution=RrtParams().resolution)
     for j in range(graph.num_picks):
         _, why = find_pick_transitions(graph, sampler, j, rng, attempts_per_end, q0)
         if why is not None:

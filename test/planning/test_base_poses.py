@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from demo_planner_ros.geometry import se3_from_xyzquat
-from demo_planner_ros.scene.base_poses import check_base_pose
+from demo_planner_ros.planning.base_poses import check_base_pose
 from demo_planner_ros.scene.task import load_task
 
 # Formerly tunnel/ur5 pose 3: the upper arm meets the tunnel's top before the box is out.

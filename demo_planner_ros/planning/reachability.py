@@ -1,0 +1,130 @@
+"""Whether the robot can do a task's picks at all: for each pick a handle whose grasp and release
+both have an executable transition (`find_pick_transitions`). The planner checks this before it
+searches (`check_reachability`, whose samples root the first trees); `base_poses.check_base_pose`
+asks it of a candidate robot base pose."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.rrt import MultiTreeRRT
+from demo_planner_ros.planning.termination import Termination
+from demo_planner_ros.planning.transitions import TransitionSampler
+
+REACHABILITY_ORDERS = ("handle_by_handle", "handles_in_turn")
+
+
+@dataclass(frozen=True)
+class ReachabilityParams:
+    attempts: int = 25           # samples per handle and pick end before a handle is given up
+    # A pick none of whose handles passed a round of `attempts` gets further rounds until this share
+    # of the time limit is spent (no further round without a time limit): a rare but feasible
+    # transition is not called infeasible. gtamp_waiter_0 seed 1 lost its platform release after
+    # one round; its seed 2 found one in it.
+    time_share: float = 0.25
+    order: str = "handle_by_handle"   # or "handles_in_turn": see find_pick_transitions
+
+
+def _stage_name(graph: ConstraintGraph, stage: int) -> str:
+    if stage == 0:
+        return "start placement (stage 0)"
+    if stage == graph.num_picks:
+        return f"goal placement (stage {stage})"
+    return f"intermediate placement (stage {stage})"
+
+
+def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
+                          rng: np.random.Generator, attempts_per_end: int, seed_q: np.ndarray,
+                          termination: Termination | None = None, branch_of: np.ndarray | None = None,
+                          order: str = "handle_by_handle") -> tuple[list, str | None]:
+    """Samples of pick j's grasp and release through one handle that allows both.
+
+    A pick keeps its handle from grasp to release, so a handle whose grasp works but whose release
+    does not is of no use. Returns (samples found, None) or (samples, why no handle works).
+
+    Every handle gets `attempts_per_end` samples per end before it is given up. `order`:
+    "handle_by_handle" spends them on one handle after the other, seeding every other attempt at
+    `seed_q`; "handles_in_turn" gives each handle one attempt per round, seeding only a handle end's
+    first attempt (IK from the same seed descends the same way every time), so that a working
+    handle is found before the others have used their budget."""
+    if order not in REACHABILITY_ORDERS:
+        raise ValueError(f"unknown reachability order {order!r} (orders: {', '.join(REACHABILITY_ORDERS)})")
+    found = []
+    tried = {"grasp": 0, "release": 0}
+    handles = list(rng.permutation(np.array(graph.grasps[j], dtype=object)))
+    end_of = {(t.grasp, t.kind): t for t in graph.transitions if t.grasp in handles}
+    if order == "handles_in_turn":
+        pending = {state: ["grasp", 0] for state in handles}       # state -> [end it needs, attempts]
+        while pending:
+            for state in list(pending):
+                if termination is not None and termination.reason(0) is not None:
+                    return found, None
+                kind, attempts = pending[state]
+                sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if attempts == 0 else None,
+                                            branch_of=branch_of)
+                if sample is not None:
+                    found.append(sample)
+                    tried[kind] += 1
+                    if kind == "release":
+                        return found, None
+                    pending[state] = ["release", 0]
+                elif attempts + 1 >= attempts_per_end:
+                    del pending[state]
+                else:
+                    pending[state][1] = attempts + 1
+    else:
+        for state in handles:
+            ends = {}
+            for kind in ("grasp", "release"):
+                for k in range(attempts_per_end):
+                    if termination is not None and termination.reason(0) is not None:
+                        return found, None
+                    sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if k % 2 == 0 else None,
+                                                branch_of=branch_of)
+                    if sample is not None:
+                        ends[kind] = sample
+                        found.append(sample)
+                        break
+                tried[kind] += kind in ends
+                if kind not in ends:
+                    break
+            if len(ends) == 2:
+                return found, None
+    object_id = graph.picked_object(j)
+    n = len(graph.grasps[j])
+    if tried["grasp"] == 0:
+        why = f"cannot be grasped at its {_stage_name(graph, j)}"
+    elif tried["release"] == 0:
+        why = f"cannot be released at its {_stage_name(graph, j + 1)}"
+    else:
+        why = (f"has no handle that allows both the grasp at its {_stage_name(graph, j)} and the "
+               f"release at its {_stage_name(graph, j + 1)}")
+    return found, (f"object {object_id} {why}: no collision-free IK grasp found over its {n} handles "
+                   f"({attempts_per_end} attempts per handle and end)")
+
+
+def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
+                       rng: np.random.Generator, params: ReachabilityParams, termination: Termination) -> str | None:
+    """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
+
+    Returns why the problem is infeasible (object and placement named), or None."""
+    attempts, time_share, order = params.attempts, params.time_share, params.order
+    for j in range(graph.num_picks):
+        rounds = 0
+        while True:
+            # The samples root trees: on the start's IK branch when the search keeps to it.
+            branch = rrt.q_start if rrt.params.start_branch == 1.0 else None
+            samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination,
+                                                 branch, order)
+            for sample in samples:
+                rrt.add_transition_tree(sample)
+            rounds += 1
+            if why is None:
+                break
+            budget = time_share * termination.max_time
+            if not budget or termination.elapsed() >= budget:
+                return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"
+    return None
