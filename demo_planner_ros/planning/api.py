@@ -42,7 +42,7 @@ class PlannerConfig:
     """Everything tunable, by stage. The planned path is checked with `validation`, the section
     `demo-planner validate` uses, so that a path the planner calls solved passes it."""
 
-    ik: IkParams = field(default_factory=IkParams)                           # transition IK
+    ik: IkParams = field(default_factory=IkParams)             # transition and reachability IK
     sampling: GuidedSamplingParams = field(default_factory=GuidedSamplingParams)   # demo_guided targets
     transitions: TransitionParams = field(default_factory=TransitionParams)
     reachability: ReachabilityParams = field(default_factory=ReachabilityParams)
