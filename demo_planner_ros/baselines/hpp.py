@@ -41,7 +41,7 @@ from demo_planner_ros.baselines.hpp_settings import VARIANTS, HppSettings
 from demo_planner_ros.geometry import pose_to_dict, se3_from_xyzquat, xyzquat_from_se3
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.graph import State
-from demo_planner_ros.planning.path import ManipulationPath, Step, path_length
+from demo_planner_ros.planning.path import ManipulationPath, Step, Waypoint, path_length
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
@@ -263,7 +263,7 @@ def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
     fixed |= {k - 1 for k in fixed if k > 0 and path.waypoints[k]["state"] != path.waypoints[k - 1]["state"]}
     keep = _keep_indices(q, fixed)
     index = {k: i for i, k in enumerate(keep)}
-    waypoints = [(q[k], labels[path.waypoints[k]["state"]], False) for k in keep]
+    waypoints = [Waypoint(q[k], labels[path.waypoints[k]["state"]]) for k in keep]
     steps = [Step(st["action"], st["object_id"], st["handle"], index[st["first_point"]], index[st["last_point"]])
              for st in path.steps]
     graph = type("HppGraph", (), {})()   # what time_parameterize reads: scene and states

@@ -1,8 +1,9 @@
 """A planned manipulation path: shortening, densifying, steps, and the JSON form a checker reads.
 
-Waypoints are (q, state index, locked). Consecutive waypoints in one state are joined by straight
+The planner's path is a list of `Waypoint`s. Consecutive waypoints in one state are joined by straight
 joint-space segments; two consecutive waypoints in different states have the same q (a transition is
 a zero-length edge). Locked waypoints belong to approach / lift motions and are kept by the shortcut.
+`ManipulationPath` is the JSON form (state labels, object poses), built once the path is final.
 """
 
 from __future__ import annotations
@@ -18,7 +19,12 @@ from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.task import TASKS_DIR
 
-Waypoint = tuple[np.ndarray, int, bool]
+
+@dataclass(frozen=True, eq=False)
+class Waypoint:
+    q: np.ndarray
+    state: int              # index into the constraint graph's states
+    locked: bool = False    # part of a transition's approach or lift: the shortcut keeps it
 
 
 def path_length(configurations: list[np.ndarray] | np.ndarray) -> float:
@@ -52,12 +58,12 @@ def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.G
         i, j = sorted(rng.choice(len(path), size=2, replace=False))
         if j - i < 2:
             continue
-        state = path[i][1]
-        if any(path[k][1] != state for k in range(i, j + 1)):
+        state = path[i].state
+        if any(path[k].state != state for k in range(i, j + 1)):
             continue
-        if any(path[k][2] for k in range(i + 1, j)):
+        if any(path[k].locked for k in range(i + 1, j)):
             continue
-        if segment_valid(path[i][0], path[j][0], state):
+        if segment_valid(path[i].q, path[j].q, state):
             path = path[:i + 1] + path[j:]
     return _drop_duplicates(path)
 
@@ -66,8 +72,8 @@ def _drop_duplicates(path: list[Waypoint]) -> list[Waypoint]:
     out = [path[0]]
     for w in path[1:]:
         last = out[-1]
-        if w[1] == last[1] and np.allclose(w[0], last[0], atol=1e-12):
-            out[-1] = (last[0], last[1], last[2] or w[2])
+        if w.state == last.state and np.allclose(w.q, last.q, atol=1e-12):
+            out[-1] = Waypoint(last.q, last.state, last.locked or w.locked)
             continue
         out.append(w)
     return out
@@ -77,9 +83,9 @@ def densify(waypoints: list[Waypoint], max_step: float) -> list[Waypoint]:
     """Insert configurations so that consecutive ones differ by at most max_step per joint."""
     out = [waypoints[0]]
     for prev, cur in zip(waypoints, waypoints[1:]):
-        if cur[1] == prev[1]:
-            for q in interpolate(prev[0], cur[0], max_step, include_start=False)[:-1]:
-                out.append((q, cur[1], prev[2] and cur[2]))
+        if cur.state == prev.state:
+            for q in interpolate(prev.q, cur.q, max_step, include_start=False)[:-1]:
+                out.append(Waypoint(q, cur.state, prev.locked and cur.locked))
         out.append(cur)
     return out
 
@@ -107,7 +113,8 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
 
     n = len(waypoints)
     for k in range(n - 1):
-        (_, s0, lock0), (_, s1, lock1) = waypoints[k], waypoints[k + 1]
+        s0, s1 = waypoints[k].state, waypoints[k + 1].state
+        lock0, lock1 = waypoints[k].locked, waypoints[k + 1].locked
         a, b = graph.states[s0], graph.states[s1]
         if a.index != b.index:
             held = (b if b.is_grasp else a).grasp
@@ -116,8 +123,8 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
             emit("transfer", a.grasp.object_id, a.grasp.handle.name, k, k + 1)
         elif lock0 and lock1:
             # Locked placement-state motion touches a grasp: approach before it, retreat after it.
-            nxt = next((graph.states[w[1]] for w in waypoints[k + 1:] if w[1] != s0), None)
-            prv = next((graph.states[w[1]] for w in reversed(waypoints[:k + 1]) if w[1] != s0), None)
+            nxt = next((graph.states[w.state] for w in waypoints[k + 1:] if w.state != s0), None)
+            prv = next((graph.states[w.state] for w in reversed(waypoints[:k + 1]) if w.state != s0), None)
             if steps and steps[-1].action == "release":
                 emit("retreat", steps[-1].object_id, steps[-1].handle, k, k + 1)
             elif steps and steps[-1].action == "retreat":
@@ -161,11 +168,11 @@ class ManipulationPath:
         out = cls(task=task_reference(scene.task), robot=scene.robot.spec.name, robot_pose_id=scene.robot_pose_id,
                   robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
                   object_ids=list(scene.object_ids))
-        for q, s, _ in waypoints:
-            state = graph.states[s]
-            poses = graph.object_poses(state, q)
+        for w in waypoints:
+            state = graph.states[w.state]
+            poses = graph.object_poses(state, w.q)
             out.waypoints.append({
-                "q": [float(v) for v in q],
+                "q": [float(v) for v in w.q],
                 "objects": [[float(v) for v in xyzquat_from_se3(poses[o])] for o in scene.object_ids],
                 "state": state.label,
                 "held": state.grasp.object_id if state.grasp else None,

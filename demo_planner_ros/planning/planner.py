@@ -12,7 +12,7 @@ import numpy as np
 
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.path import (ManipulationPath, densify, manipulation_steps, path_length,
+from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
                                             shortcut, validated_samples)
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.reachability import check_reachability
@@ -115,11 +115,11 @@ def _require_valid(outcome: PlanOutcome, scene: Scene, params: ValidationParams)
     outcome.trajectory, outcome.steps = None, []
 
 
-def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints, rng: np.random.Generator,
+def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints: list[Waypoint], rng: np.random.Generator,
             config: PlannerConfig, fine_valid) -> None:
-    outcome.path_length_before_shortcut = path_length([w[0] for w in waypoints])
+    outcome.path_length_before_shortcut = path_length([w.q for w in waypoints])
     short = shortcut(waypoints, graph, rng, config.shortcut.attempts, fine_valid)
-    outcome.path_length = path_length([w[0] for w in short])
+    outcome.path_length = path_length([w.q for w in short])
     dense = densify(short, config.validation.max_waypoint_step)
     steps = manipulation_steps(dense, graph)
     outcome.path = ManipulationPath.build(graph, dense, steps)

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from demo_planner_ros.planning.forest import Forest, _StateNodes
 from demo_planner_ros.planning.graph import ConstraintGraph, State
+from demo_planner_ros.planning.path import Waypoint
 from demo_planner_ros.planning.samplers import Sampler
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.tracking import TrackingParams, track
@@ -76,9 +77,7 @@ class SearchResult:
     num_trees: int
     num_nodes: int
     planning_time: float
-    # Waypoints start -> goal: (q, state index, locked). Locked waypoints belong to a transition's
-    # approach/lift and are kept by the shortcut.
-    waypoints: list[tuple[np.ndarray, int, bool]] = field(default_factory=list)
+    waypoints: list[Waypoint] = field(default_factory=list)    # start -> goal
 
 
 class MultiTreeRRT:
@@ -304,8 +303,8 @@ class MultiTreeRRT:
         return SearchResult(True, "solved", iterations, self.forest.num_trees, self.forest.num_nodes, elapsed,
                             self._waypoints(start, goal))
 
-    def _waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool]]:
-        return [(q, state, locked) for q, state, locked, _ in self._chain_waypoints(start, goal)]
+    def _waypoints(self, start: int, goal: int) -> list[Waypoint]:
+        return [Waypoint(q, state, locked) for q, state, locked, _ in self._chain_waypoints(start, goal)]
 
     def _chain_waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool, tuple[int, int] | None]]:
         """Waypoints start -> goal, each with the forest edge (a, b) whose motion ends at it."""

@@ -79,9 +79,9 @@ def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: 
     def finger_values(waypoint: Waypoint) -> np.ndarray:
         """Holding: the grasp width. Otherwise the path's own values, so that the trajectory starts
         and ends where the path does (a task may start with the fingers closed)."""
-        state = graph.states[waypoint[1]]
+        state = graph.states[waypoint.state]
         if not state.is_grasp:
-            return waypoint[0][fingers]
+            return waypoint.q[fingers]
         width = grasp_width(scene.object_types[state.grasp.object_id], state.grasp.handle)
         lo, hi = robot.spec.finger_range
         return np.full(len(fingers), float(np.clip(width / 2.0, lo, hi)))
@@ -94,15 +94,15 @@ def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: 
     def add(time: float, q: np.ndarray, v: np.ndarray = zeros, a: np.ndarray = zeros) -> None:
         points.append(TimedPoint(time, np.array(q, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float)))
 
-    q = waypoints[0][0].copy()
+    q = waypoints[0].q.copy()
     q[fingers] = finger_values(waypoints[0])
     add(t, q)
     point_of_waypoint.append(0)
     for prev, cur in zip(waypoints, waypoints[1:]):
-        q0 = prev[0].copy()
-        q1 = cur[0].copy()
+        q0 = prev.q.copy()
+        q1 = cur.q.copy()
         f0, f1 = finger_values(prev), finger_values(cur)
-        if prev[1] != cur[1]:
+        if prev.state != cur.state:
             # Grasp or release: the arm stands still while the fingers move.
             steps_n = max(2, int(np.ceil(p.finger_motion_time / p.sample_period)))
             for k in range(1, steps_n + 1):
