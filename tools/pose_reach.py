@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 from demo_planner_ros.benchmark.runner import parse_int_set
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
+from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
@@ -90,7 +91,7 @@ def main() -> None:
         problem = build_problem(scene, load_demonstration(None, scene))
         graph = ConstraintGraph(problem.scene, problem.picks)
         ik = InverseKinematics(problem.scene.robot)
-        sampler = TransitionSampler(graph, ik)
+        sampler = TransitionSampler(graph, ik, resolution=RrtParams().resolution)   # for contact_pose only
         rng = np.random.default_rng(args.seed)
         verdicts = []
         for j in (args.picks if args.picks is not None else range(graph.num_picks)):
