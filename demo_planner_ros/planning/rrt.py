@@ -50,6 +50,10 @@ class RrtParams:
     # Probability that a transition's random IK seeds keep the start configuration's signs on the
     # robot's branch joints (RobotSpec.branch_joints): its root lies on the start's IK branch.
     start_branch: float = 0.0
+    # Probability that a uniform target (keypoint's grasp-state targets, every planner's placement-
+    # state targets) keeps the start configuration's signs on the branch joints: trees grow on the
+    # start's IK branch instead of towards the other seven (UniformSampler).
+    sample_start_branch: float = 0.0
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
     # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8.
     follow_probability: float = 0.2

@@ -33,9 +33,19 @@ class UniformSampler:
     lower: np.ndarray
     upper: np.ndarray
     fixed: dict[int, float]            # q index -> value (finger joints open)
+    # With probability `branch_probability`, a sample takes `branch_of`'s signs on the joints
+    # `branch_joints` (RobotSpec.branch_joints): it stays on the start configuration's IK branch,
+    # where the start's tree is, instead of growing trees towards the other seven of a 7-DoF arm.
+    branch_joints: tuple[int, ...] = ()
+    branch_of: np.ndarray | None = None
+    branch_probability: float = 0.0
 
     def sample(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None = None) -> np.ndarray:
         q = rng.uniform(self.lower, self.upper)
+        if self.branch_probability and self.branch_joints and rng.random() < self.branch_probability:
+            joints = list(self.branch_joints)
+            q[joints] = np.clip(np.copysign(q[joints], self.branch_of[joints]), self.lower[joints],
+                                self.upper[joints])
         for index, value in self.fixed.items():
             q[index] = value
         return q

@@ -307,3 +307,24 @@ def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
     with pytest.raises(ValueError, match="unknown reachability order"):
         find_pick_transitions(graph, sampler, 0, np.random.default_rng(1), 1, scene.start_configuration(),
                               order="random")
+
+
+def test_uniform_samples_keep_the_start_branch_when_asked_and_change_nothing_on_the_panda():
+    """sample_start_branch: grasp- and placement-state targets on the start configuration's IK
+    branch (iiwa joints 2, 4, 6), where the start's tree grows."""
+    def samples(robot_name: str, probability: float) -> tuple[np.ndarray, np.ndarray]:
+        robot = Scene(load_task("shelf_1"), robot_name, 0).robot
+        start = robot.start_configuration()
+        uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices},
+                                 robot.spec.branch_joints, start, probability)
+        rng = np.random.default_rng(5)
+        return np.array([uniform.sample(None, rng) for _ in range(400)]), start
+
+    for probability, expected in ((1.0, (1.0, 1.0)), (0.0, (0.0, 0.3))):
+        q, start = samples("iiwa", probability)
+        joints = [1, 3, 5]
+        share = np.mean(np.all(np.sign(q[:, joints]) == np.sign(start[joints]), axis=1))
+        assert expected[0] <= share <= expected[1], (probability, share)   # free: about 1 in 8
+        assert np.all(q >= Scene(load_task("shelf_1"), "iiwa", 0).robot.lower - 1e-12)
+    # The Panda has no branch joints: the samples are the same with and without the option.
+    assert np.array_equal(samples("panda", 1.0)[0], samples("panda", 0.0)[0])
