@@ -25,7 +25,10 @@ class ReachabilityParams:
     # transition is not called infeasible. gtamp_waiter_0 seed 1 lost its platform release after
     # one round; its seed 2 found one in it.
     time_share: float = 0.25
-    order: str = "handle_by_handle"   # or "handles_in_turn": see find_pick_transitions
+    # "handles_in_turn" (one attempt per handle a round) or "handle_by_handle" (all attempts on one
+    # handle, then the next): see find_pick_transitions. Panda and UR5 shelf_2/3, both planners, 60 s,
+    # 25 runs a cell side by side: medians 0.56-0.72x with handles_in_turn, every run solved both ways.
+    order: str = "handles_in_turn"
 
 
 def _stage_name(graph: ConstraintGraph, stage: int) -> str:

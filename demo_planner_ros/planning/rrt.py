@@ -49,11 +49,14 @@ class RrtParams:
     seed_noise: float = 0.0
     # Probability that a transition's random IK seeds keep the start configuration's signs on the
     # robot's branch joints (RobotSpec.branch_joints): its root lies on the start's IK branch.
-    start_branch: float = 0.0
     # Probability that a uniform target (keypoint's grasp-state targets, every planner's placement-
-    # state targets) keeps the start configuration's signs on the branch joints: trees grow on the
-    # start's IK branch instead of towards the other seven (UniformSampler).
-    sample_start_branch: float = 0.0
+    # state targets) keeps them too (UniformSampler): trees grow on the start's branch instead of
+    # towards the other seven. Both 1 (they change nothing on the Panda and the UR5, which have no
+    # branch joints); iiwa, 60 s, side by side (docs/results/iiwa_trees.md): demo_guided with
+    # start_branch solved shelf_2/3 in 92 % of 25 runs each against 80 / 88 % without; keypoint
+    # with both (and handles_in_turn) 100 / 80 % of 10 against 70 / 30 %, medians 0.54x / 0.46x.
+    start_branch: float = 1.0
+    sample_start_branch: float = 1.0
     link_trees: int = 4              # a new node tries to join at most this many nearest other trees
     # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8.
     follow_probability: float = 0.2
