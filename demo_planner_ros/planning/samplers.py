@@ -18,6 +18,7 @@ import pinocchio as pin
 from demo_planner_ros.geometry import perturb_pose, se3_from_xyzquat
 from demo_planner_ros.planning.graph import State
 from demo_planner_ros.scene.ik import IkParams, InverseKinematics
+from demo_planner_ros.scene.robots import Robot
 
 # Seed provider: the planner returns a configuration near which to start IK for a gripper target.
 SeedFor = Callable[[State, pin.SE3], "np.ndarray | None"]
@@ -33,19 +34,18 @@ class UniformSampler:
     lower: np.ndarray
     upper: np.ndarray
     fixed: dict[int, float]            # q index -> value (finger joints open)
-    # With probability `branch_probability`, a sample takes `branch_of`'s signs on the joints
-    # `branch_joints` (RobotSpec.branch_joints): it stays on the start configuration's IK branch,
-    # where the start's tree is, instead of growing trees towards the other seven of a 7-DoF arm.
-    branch_joints: tuple[int, ...] = ()
+    # With probability `branch_probability`, a sample takes `branch_of`'s signs on the robot's branch
+    # joints (`Robot.keep_branch`): it stays on the start configuration's IK branch, where the
+    # start's tree is, instead of growing trees towards the other seven of a 7-DoF arm.
+    robot: Robot | None = None
     branch_of: np.ndarray | None = None
     branch_probability: float = 0.0
 
     def sample(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None = None) -> np.ndarray:
         q = rng.uniform(self.lower, self.upper)
-        if self.branch_probability and self.branch_joints and rng.random() < self.branch_probability:
-            joints = list(self.branch_joints)
-            q[joints] = np.clip(np.copysign(q[joints], self.branch_of[joints]), self.lower[joints],
-                                self.upper[joints])
+        if (self.branch_probability and self.robot is not None and self.robot.spec.branch_joints
+                and rng.random() < self.branch_probability):
+            self.robot.keep_branch(q, self.branch_of)
         for index, value in self.fixed.items():
             q[index] = value
         return q

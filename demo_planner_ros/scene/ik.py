@@ -63,7 +63,6 @@ class InverseKinematics:
         mask = np.ones(model.nv, dtype=bool)
         mask[list(self.robot.finger_q_indices)] = False
         self._active = np.flatnonzero(mask)
-        self._branch = np.array(self.robot.spec.branch_joints, dtype=int)
 
     def _descend(self, q: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
         model, data, p = self._model, self._data, self.params
@@ -116,9 +115,8 @@ class InverseKinematics:
                 else:
                     q0 = template.copy()
                     q0[active] = rng.uniform(self._lower[active], self._upper[active])
-                    if branch_of is not None and len(self._branch):
-                        q0[self._branch] = np.clip(np.copysign(q0[self._branch], branch_of[self._branch]),
-                                                   self._lower[self._branch], self._upper[self._branch])
+                    if branch_of is not None and self.robot.spec.branch_joints:
+                        self.robot.keep_branch(q0, branch_of)
                 q, ok = self._descend(q0, target, active)
                 if ok and (accept is None or accept(q)):
                     self.stats.successes += 1

@@ -187,6 +187,12 @@ class Robot:
             q[list(self.finger_q_indices)] = self.spec.finger_open
         return q
 
+    def keep_branch(self, q: np.ndarray, reference: np.ndarray) -> None:
+        """Give q (in place) the reference's signs on the branch joints (`RobotSpec.branch_joints`),
+        within the joint limits: a random configuration on the reference's IK branch."""
+        joints = list(self.spec.branch_joints)
+        q[joints] = np.clip(np.copysign(q[joints], reference[joints]), self.lower[joints], self.upper[joints])
+
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """Uniform within the joint limits, fingers open."""
         q = rng.uniform(self.lower, self.upper)

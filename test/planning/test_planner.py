@@ -316,7 +316,7 @@ def test_uniform_samples_keep_the_start_branch_when_asked_and_change_nothing_on_
         robot = Scene(load_task("shelf_1"), robot_name, 0).robot
         start = robot.start_configuration()
         uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices},
-                                 robot.spec.branch_joints, start, probability)
+                                 robot, start, probability)
         rng = np.random.default_rng(5)
         return np.array([uniform.sample(None, rng) for _ in range(400)]), start
 
