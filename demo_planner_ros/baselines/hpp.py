@@ -32,6 +32,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +49,7 @@ from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
 from demo_planner_ros.planning.validation import validate_path
 from demo_planner_ros.scene.collision import interpolate
-from demo_planner_ros.scene.scene import Grasp
+from demo_planner_ros.scene.scene import Grasp, Scene
 
 KILL_MARGIN = 1.0          # s after the time limit before the worker is killed
 POLL_PERIOD = 0.05         # s between checks of the worker, the clock and the cancel token
@@ -242,6 +244,15 @@ def _keep_indices(q: np.ndarray, fixed: set[int], tolerance: float = 1e-7) -> li
     return keep
 
 
+@dataclass(frozen=True)
+class HppPathStates:
+    """The states of a converted HPP path, in order of first visit (`timing.PathStates`): HPP's
+    path is in none of our constraint graphs, it may pick objects in any order."""
+
+    scene: Scene
+    states: Sequence[State]
+
+
 def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
                    params: TimingParams) -> TimedTrajectory:
     """Timed trajectory of a converted HPP path (rest-to-rest on each straight piece, fingers closing
@@ -266,9 +277,7 @@ def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
     waypoints = [Waypoint(q[k], labels[path.waypoints[k]["state"]]) for k in keep]
     steps = [Step(st["action"], st["object_id"], st["handle"], index[st["first_point"]], index[st["last_point"]])
              for st in path.steps]
-    graph = type("HppGraph", (), {})()   # what time_parameterize reads: scene and states
-    graph.scene, graph.states = scene, states
-    return time_parameterize(graph, waypoints, steps, params)
+    return time_parameterize(HppPathStates(scene, states), waypoints, steps, params)
 
 
 def _fail(message: str, **fields) -> PlanOutcome:

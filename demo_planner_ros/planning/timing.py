@@ -7,14 +7,17 @@ grasp and release (closing onto the object's width, opening to the full stroke).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Synchronization, Trajectory
 
-from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.graph import State
 from demo_planner_ros.planning.path import Step, Waypoint
 from demo_planner_ros.scene.objects import grasp_width
+from demo_planner_ros.scene.scene import Scene
 
 
 @dataclass
@@ -62,7 +65,19 @@ def _segment(q0: np.ndarray, q1: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
     return trajectory
 
 
-def time_parameterize(graph: ConstraintGraph, waypoints: list[Waypoint], steps: list[Step],
+class PathStates(Protocol):
+    """What timing reads of the states a path's waypoints index: the scene (robot, objects) and the
+    states (which object and handle is held). A `ConstraintGraph` is one; the HPP baseline, whose
+    path is not in one of our graphs, has its own (`baselines.hpp.HppPathStates`)."""
+
+    @property
+    def scene(self) -> Scene: ...
+
+    @property
+    def states(self) -> Sequence[State]: ...
+
+
+def time_parameterize(graph: PathStates, waypoints: list[Waypoint], steps: list[Step],
                       params: TimingParams | None = None) -> TimedTrajectory:
     """Timed joint trajectory (arm + fingers) of a shortened waypoint path and its steps.
 
