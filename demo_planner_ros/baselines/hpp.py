@@ -33,7 +33,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,8 +42,8 @@ from demo_planner_ros.baselines.hpp_export import export_scene
 from demo_planner_ros.baselines.hpp_settings import VARIANTS, HppSettings
 from demo_planner_ros.geometry import pose_to_dict, se3_from_xyzquat, xyzquat_from_se3
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
-from demo_planner_ros.planning.graph import State
-from demo_planner_ros.planning.path import ManipulationPath, Step, Waypoint, path_length
+from demo_planner_ros.planning.graph import State, StateLabel
+from demo_planner_ros.planning.path import ManipulationPath, PathPoint, Step, Waypoint, path_length
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
@@ -86,8 +86,9 @@ def _tail(path: Path, lines: int = 5) -> str:
     return " | ".join(text[-lines:])
 
 
-def _state_of(hpp_state: str) -> tuple[str, str] | None:
-    """(object id, handle name) held in an HPP state name "<gripper> grasps <object>/<handle>"."""
+def held_in_hpp_state(hpp_state: str) -> tuple[str, str] | None:
+    """(object id, handle name) held in a state named by HPP's graph factory, "<gripper> grasps
+    <object>/<handle>"; None for "free" and states of several grasps. The one reader of HPP's names."""
     if " grasps " not in hpp_state:
         return None
     held = hpp_state.split(" grasps ", 1)[1].strip()
@@ -111,43 +112,40 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
                            robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
                            object_ids=list(scene.object_ids))
     grasps = releases = 0
-    label, held, handle = "placement_0", None, None
-    steps: list[dict] = []
+    label, held, handle = StateLabel(0), None, None
+    steps: list[Step] = []
 
     def emit(action: str, object_id: str, handle_name: str, first: int, last: int) -> None:
-        if steps and steps[-1]["action"] == action and steps[-1]["object_id"] == object_id:
-            steps[-1]["last_point"] = last
+        if steps and steps[-1].action == action and steps[-1].object_id == object_id:
+            steps[-1] = replace(steps[-1], last=last)
         else:
-            steps.append({"action": action, "object_id": object_id, "handle": handle_name,
-                          "first_point": first, "last_point": last})
+            steps.append(Step(action, object_id, handle_name, first, last))
 
     def add(q: np.ndarray) -> None:
-        objects = [[float(x) for x in xyzquat_from_se3(se3_from_xyzquat(q[rank:rank + 7]))]
-                   for rank in object_ranks]
-        out.waypoints.append({"q": [float(x) for x in q[robot_ranks]], "objects": objects,
-                              "state": label, "held": held})
+        objects = [xyzquat_from_se3(se3_from_xyzquat(q[rank:rank + 7])) for rank in object_ranks]
+        out.waypoints.append(PathPoint(q[robot_ranks], objects, label))
 
     approach_edges = {i for i, s in enumerate(segments) if s["transition"][-3:] in ("_12", "_21")}
     for i, seg in enumerate(segments):
         samples = q_hpp[segment == i]
         if len(samples) == 0:
             continue
-        grasp = _state_of(seg["state"])
+        grasp = held_in_hpp_state(seg["state"])
         if grasp is not None and grasp[0] not in scene.object_ids:
             grasp = None
         new_held = grasp[0] if grasp else None
         if out.waypoints and (new_held, grasp[1] if grasp else None) != (held, handle):
             # Event at the shared configuration: the last waypoint again, in the new state.
             first = len(out.waypoints) - 1
-            last_q = np.array(out.waypoints[-1]["q"])
+            last_q = out.waypoints[-1].q
             if new_held is not None:
-                label, held, handle = f"grasp_{grasps}:{grasp[0]}/{grasp[1]}", grasp[0], grasp[1]
+                label, held, handle = StateLabel(grasps, grasp[0], grasp[1]), grasp[0], grasp[1]
                 grasps += 1
                 event = ("grasp", held, handle)
             else:
                 event = ("release", held, handle)
                 releases += 1
-                label, held, handle = f"placement_{releases}", None, None
+                label, held, handle = StateLabel(releases), None, None
             q_event = samples[0].copy()
             if np.max(np.abs(q_event[robot_ranks] - last_q)) <= EVENT_TOLERANCE:
                 q_event[robot_ranks] = last_q   # exactly equal, as validation wants at an event
@@ -157,7 +155,7 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
         elif out.waypoints:
             samples = samples[1:]         # shared end point of two paths in the same state
         elif new_held is not None:
-            label, held, handle = f"grasp_{grasps}:{grasp[0]}/{grasp[1]}", grasp[0], grasp[1]
+            label, held, handle = StateLabel(grasps, grasp[0], grasp[1]), grasp[0], grasp[1]
             grasps += 1
         start = len(out.waypoints) - 1
         for q in samples:
@@ -167,9 +165,10 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
             if held is not None:
                 action, oid, hname = "transfer", held, handle
             elif i in approach_edges:
-                nxt = next((s for s in segments[i + 1:] if _state_of(s["state"]) is not None
+                nxt = next((s for s in segments[i + 1:] if held_in_hpp_state(s["state"]) is not None
                             or s["transition"][-3:] not in ("_12", "_21")), None)
-                action = "approach" if nxt is not None and _state_of(nxt["state"]) is not None else "retreat"
+                action = ("approach" if nxt is not None and held_in_hpp_state(nxt["state"]) is not None
+                          else "retreat")
                 oid, hname = "", ""
             else:
                 action, oid, hname = "transit", "", ""
@@ -195,31 +194,26 @@ def _start_and_end_at_task_start(scene, path: ManipulationPath, max_waypoint_ste
 
     if not path.waypoints:
         return
-    first_q = np.array(path.waypoints[0]["q"])
+    first_q = path.waypoints[0].q
     if finger_motion_only(first_q):
         # q_start .. HPP's first q, at most the validation's waypoint step apart (one step for 0.04 m).
-        added = [dict(path.waypoints[0], q=[float(v) for v in q]) for q in
-                 interpolate(q_start, first_q, max_waypoint_step)[:-1]]
+        added = [replace(path.waypoints[0], q=q) for q in interpolate(q_start, first_q, max_waypoint_step)[:-1]]
         path.waypoints[:0] = added
-        for st in path.steps:
-            st["first_point"] += len(added)
-            st["last_point"] += len(added)
-        if path.steps and path.steps[0]["action"] == "transit":
-            path.steps[0]["first_point"] = 0
+        path.steps = [replace(st, first=st.first + len(added), last=st.last + len(added)) for st in path.steps]
+        if path.steps and path.steps[0].action == "transit":
+            path.steps[0] = replace(path.steps[0], first=0)
         else:
-            path.steps.insert(0, {"action": "transit", "object_id": "", "handle": "", "first_point": 0,
-                                  "last_point": len(added)})
-    last_q = np.array(path.waypoints[-1]["q"])
+            path.steps.insert(0, Step("transit", "", "", 0, len(added)))
+    last_q = path.waypoints[-1].q
     if finger_motion_only(last_q):
         begin = len(path.waypoints) - 1
-        path.waypoints += [dict(path.waypoints[-1], q=[float(v) for v in q]) for q in
+        path.waypoints += [replace(path.waypoints[-1], q=q) for q in
                            interpolate(last_q, q_start, max_waypoint_step, include_start=False)]
         end = len(path.waypoints) - 1
-        if path.steps and path.steps[-1]["action"] == "transit":
-            path.steps[-1]["last_point"] = end
+        if path.steps and path.steps[-1].action == "transit":
+            path.steps[-1] = replace(path.steps[-1], last=end)
         else:
-            path.steps.append({"action": "transit", "object_id": "", "handle": "", "first_point": begin,
-                               "last_point": end})
+            path.steps.append(Step("transit", "", "", begin, end))
 
 
 def _keep_indices(q: np.ndarray, fixed: set[int], tolerance: float = 1e-7) -> list[int]:
@@ -258,25 +252,24 @@ def hpp_trajectory(problem: DemonstrationProblem, path: ManipulationPath,
     """Timed trajectory of a converted HPP path (rest-to-rest on each straight piece, fingers closing
     onto the object at grasps, as for our planner)."""
     scene = problem.scene
-    labels: dict[str, int] = {}
+    labels: dict[StateLabel, int] = {}
     states: list[State] = []
     for w in path.waypoints:
-        if w["state"] not in labels:
+        label = w.state
+        if label not in labels:
             grasp = None
-            if w["held"] is not None:
-                object_id, handle = w["state"].split(":", 1)[1].split("/", 1)
-                grasp = Grasp(object_id, scene.object_types[object_id].handle(handle))
-            labels[w["state"]] = len(states)
-            states.append(State(len(states), int(w["state"].split(":")[0].rsplit("_", 1)[1]), grasp))
+            if label.is_grasp:
+                grasp = Grasp(label.object_id, scene.object_types[label.object_id].handle(label.handle))
+            labels[label] = len(states)
+            states.append(State(len(states), label.step, grasp))
     q = path.configurations()
-    fixed = {k for st in path.steps for k in (st["first_point"], st["last_point"])}
-    fixed |= {k for k in range(1, len(q)) if path.waypoints[k]["state"] != path.waypoints[k - 1]["state"]}
-    fixed |= {k - 1 for k in fixed if k > 0 and path.waypoints[k]["state"] != path.waypoints[k - 1]["state"]}
+    fixed = {k for st in path.steps for k in (st.first, st.last)}
+    fixed |= {k for k in range(1, len(q)) if path.waypoints[k].state != path.waypoints[k - 1].state}
+    fixed |= {k - 1 for k in fixed if k > 0 and path.waypoints[k].state != path.waypoints[k - 1].state}
     keep = _keep_indices(q, fixed)
     index = {k: i for i, k in enumerate(keep)}
-    waypoints = [Waypoint(q[k], labels[path.waypoints[k]["state"]]) for k in keep]
-    steps = [Step(st["action"], st["object_id"], st["handle"], index[st["first_point"]], index[st["last_point"]])
-             for st in path.steps]
+    waypoints = [Waypoint(q[k], labels[path.waypoints[k].state]) for k in keep]
+    steps = [replace(st, first=index[st.first], last=index[st.last]) for st in path.steps]
     return time_parameterize(HppPathStates(scene, states), waypoints, steps, params)
 
 

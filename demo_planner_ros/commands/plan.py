@@ -37,8 +37,7 @@ def trajectory_json(outcome) -> dict:
     return {"joint_names": traj.joint_names,
             "points": [{"time_from_start": p.time, "positions": p.positions.tolist(),
                         "velocities": p.velocities.tolist()} for p in traj.points],
-            "steps": [{"action": s.action, "object_id": s.object_id, "handle": s.handle,
-                       "first_point": s.first, "last_point": s.last} for s in traj.steps]}
+            "steps": [s.to_json() for s in traj.steps]}
 
 
 def print_summary(outcome) -> None:

@@ -22,7 +22,7 @@ from typing import Any, Protocol
 
 from demo_planner_ros.baselines.hpp_settings import VARIANTS as HPP_VARIANTS, HppSettings
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams
+from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams, Step
 from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
 from demo_planner_ros.planning.reachability import REACHABILITY_ORDERS, ReachabilityParams
 from demo_planner_ros.planning.rrt import RrtParams, SearchProgress
@@ -253,7 +253,7 @@ class PlanOutcome:
     num_trees: int = 0
     path: ManipulationPath | None = None
     trajectory: TimedTrajectory | None = None
-    steps: list[dict] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)        # over the path's waypoints
     profile: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -265,8 +265,8 @@ class PlanOutcome:
                 "path_length_before_shortcut": round(self.path_length_before_shortcut, 4),
                 "num_grasps": self.num_grasps, "num_trees": self.num_trees,
                 "trajectory_duration": round(self.trajectory.duration, 3) if self.trajectory else 0.0,
-                "steps": self.steps, "profile": {k: round(v, 4) for k, v in self.profile.items()},
-                "warnings": self.warnings}
+                "steps": [s.to_json() for s in self.steps],
+                "profile": {k: round(v, 4) for k, v in self.profile.items()}, "warnings": self.warnings}
 
 
 # ---------------------------------------------------------------------------------------- registry

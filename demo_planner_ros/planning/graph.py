@@ -7,12 +7,50 @@ picked at step j. The names follow HPP's manipulation graph (state, transition, 
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from demo_planner_ros.scene.collision import StateValidityChecker
 from demo_planner_ros.scene.scene import Grasp, Scene
+
+
+@dataclass(frozen=True)
+class StateLabel:
+    """How a path names a state, without the graph: placement stage `step`, or the grasp state of
+    pick `step` holding `object_id` by `handle`. Its text, `placement_<step>` or
+    `grasp_<step>:<object_id>/<handle>`, is the saved path's "state"; `parse` reads it back."""
+
+    step: int
+    object_id: str | None = None
+    handle: str | None = None
+
+    def __post_init__(self) -> None:
+        if (self.object_id is None) != (self.handle is None):
+            raise ValueError(f"state label of step {self.step}: a grasp names both object and handle")
+
+    @property
+    def is_grasp(self) -> bool:
+        return self.object_id is not None
+
+    def __str__(self) -> str:
+        if self.object_id is None:
+            return f"placement_{self.step}"
+        return f"grasp_{self.step}:{self.object_id}/{self.handle}"
+
+    @classmethod
+    def parse(cls, text: str) -> StateLabel:
+        """The label of `str(label)`; ValueError naming the expected forms otherwise."""
+        match = _LABEL.fullmatch(text) if isinstance(text, str) else None
+        if match is None:
+            raise ValueError(f"state label {text!r} is neither placement_<step> nor grasp_<step>:<object>/<handle>")
+        placement, grasp, object_id, handle = match.groups()
+        return cls(int(placement if placement is not None else grasp), object_id, handle)
+
+
+# The object id ends at the first '/', the handle name takes the rest.
+_LABEL = re.compile(r"placement_(\d+)|grasp_(\d+):([^/]+)/(.+)")
 
 
 @dataclass(frozen=True)
@@ -29,10 +67,10 @@ class State:
         return self.grasp is not None
 
     @property
-    def label(self) -> str:
+    def label(self) -> StateLabel:
         if self.grasp is None:
-            return f"placement_{self.step}"
-        return f"grasp_{self.step}:{self.grasp.object_id}/{self.grasp.handle.name}"
+            return StateLabel(self.step)
+        return StateLabel(self.step, self.grasp.object_id, self.grasp.handle.name)
 
 
 @dataclass(frozen=True)

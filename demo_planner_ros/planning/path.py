@@ -3,19 +3,22 @@
 The planner's path is a list of `Waypoint`s. Consecutive waypoints in one state are joined by straight
 joint-space segments; two consecutive waypoints in different states have the same q (a transition is
 a zero-length edge). Locked waypoints belong to approach / lift motions and are kept by the shortcut.
-`ManipulationPath` is the JSON form (state labels, object poses), built once the path is final.
+`ManipulationPath` is the answer built once the path is final: a `PathPoint` per waypoint (q, object
+poses, state label) and the `Step`s over them. JSON is only its file form (`to_json` / `from_json`,
+`save` / `load`), the same keys as ever, so that every saved path stays readable.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
-from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.graph import ConstraintGraph, StateLabel
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.task import TASKS_DIR
 
@@ -90,15 +93,39 @@ def densify(waypoints: list[Waypoint], max_step: float) -> list[Waypoint]:
     return out
 
 
-@dataclass
-class Step:
-    """A manipulation step over waypoint indices first..last (inclusive)."""
+StepAction = Literal["transit", "approach", "grasp", "transfer", "release", "retreat"]
+STEP_ACTIONS: tuple[str, ...] = get_args(StepAction)
 
-    action: str
+
+@dataclass(frozen=True)
+class Step:
+    """A manipulation step over indices first..last (inclusive): of the path's waypoints, or of the
+    trajectory's points (`TimedTrajectory.steps`). No object and handle ("") for a transit."""
+
+    action: StepAction
     object_id: str
     handle: str
     first: int
     last: int
+
+    def to_json(self) -> dict[str, Any]:
+        return {"action": self.action, "object_id": self.object_id, "handle": self.handle,
+                "first_point": self.first, "last_point": self.last}
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "step") -> Step:
+        """ValueError naming `where` and what is wrong."""
+        keys = ("action", "object_id", "handle", "first_point", "last_point")
+        if not isinstance(data, dict) or not set(keys) <= set(data):
+            raise ValueError(f"{where}: needs the keys {', '.join(keys)}")
+        if data["action"] not in STEP_ACTIONS:
+            raise ValueError(f"{where}: action {data['action']!r} is none of {', '.join(STEP_ACTIONS)}")
+        first, last = data["first_point"], data["last_point"]
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (first, last)):
+            raise ValueError(f"{where}: first_point and last_point must be indices >= 0")
+        if not all(isinstance(data[k], str) for k in ("object_id", "handle")):
+            raise ValueError(f"{where}: object_id and handle must be text")
+        return cls(data["action"], data["object_id"], data["handle"], first, last)
 
 
 def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> list[Step]:
@@ -107,7 +134,7 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
 
     def emit(action: str, object_id: str, handle: str, first: int, last: int) -> None:
         if steps and steps[-1].action == action and steps[-1].object_id == object_id:
-            steps[-1].last = last
+            steps[-1] = replace(steps[-1], last=last)
         else:
             steps.append(Step(action, object_id, handle, first, last))
 
@@ -147,6 +174,49 @@ def task_reference(task) -> str:
     return str(task.source)
 
 
+@dataclass(frozen=True, eq=False)
+class PathPoint:
+    """One waypoint of a `ManipulationPath`: the robot's q, every object's pose (x y z qx qy qz qw,
+    in the path's `object_ids` order) and the state it is in. The arrays are read-only copies. Its
+    shapes are checked against the robot and the task where those are known (`validate_path`)."""
+
+    q: np.ndarray
+    objects: np.ndarray
+    state: StateLabel
+
+    def __post_init__(self) -> None:
+        for name in ("q", "objects"):
+            values = np.array(getattr(self, name), dtype=float)
+            values.flags.writeable = False
+            object.__setattr__(self, name, values)
+
+    @property
+    def held(self) -> str | None:
+        """The object in the gripper (None in a placement state)."""
+        return self.state.object_id
+
+    def to_json(self) -> dict[str, Any]:
+        return {"q": [float(v) for v in self.q], "objects": self.objects.tolist(), "state": str(self.state),
+                "held": self.held}
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "waypoint") -> PathPoint:
+        """ValueError naming `where` and what is wrong. Non-finite numbers are kept: `validate_path`
+        reports them as the path's problem."""
+        if not isinstance(data, dict) or not {"q", "objects", "state", "held"} <= set(data):
+            raise ValueError(f"{where}: needs the keys q, objects, state, held")
+        try:
+            state = StateLabel.parse(data["state"])
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        if data["held"] != state.object_id:
+            raise ValueError(f"{where}: held {data['held']!r} disagrees with state {data['state']!r}")
+        try:
+            return cls(data["q"], data["objects"], state)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: q and objects must be numbers") from None
+
+
 @dataclass
 class ManipulationPath:
     """The planner's full answer: robot joints + object poses + state per waypoint, and steps."""
@@ -157,8 +227,8 @@ class ManipulationPath:
     robot_base_pose: dict
     joint_names: list[str]
     object_ids: list[str]
-    waypoints: list[dict] = field(default_factory=list)
-    steps: list[dict] = field(default_factory=list)
+    waypoints: list[PathPoint] = field(default_factory=list)
+    steps: list[Step] = field(default_factory=list)
 
     @classmethod
     def build(cls, graph: ConstraintGraph, waypoints: list[Waypoint], steps: list[Step]) -> ManipulationPath:
@@ -167,24 +237,34 @@ class ManipulationPath:
         joint_names = [model.names[j] for j in range(1, model.njoints)]
         out = cls(task=task_reference(scene.task), robot=scene.robot.spec.name, robot_pose_id=scene.robot_pose_id,
                   robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
-                  object_ids=list(scene.object_ids))
+                  object_ids=list(scene.object_ids), steps=list(steps))
         for w in waypoints:
             state = graph.states[w.state]
             poses = graph.object_poses(state, w.q)
-            out.waypoints.append({
-                "q": [float(v) for v in w.q],
-                "objects": [[float(v) for v in xyzquat_from_se3(poses[o])] for o in scene.object_ids],
-                "state": state.label,
-                "held": state.grasp.object_id if state.grasp else None,
-            })
-        out.steps = [{"action": st.action, "object_id": st.object_id, "handle": st.handle,
-                      "first_point": st.first, "last_point": st.last} for st in steps]
+            out.waypoints.append(PathPoint(w.q, [xyzquat_from_se3(poses[o]) for o in scene.object_ids], state.label))
         return out
 
     def to_json(self) -> dict:
         return {"task": self.task, "robot": self.robot, "robot_pose_id": self.robot_pose_id,
                 "robot_base_pose": self.robot_base_pose, "joint_names": self.joint_names,
-                "object_ids": self.object_ids, "waypoints": self.waypoints, "steps": self.steps}
+                "object_ids": self.object_ids, "waypoints": [w.to_json() for w in self.waypoints],
+                "steps": [st.to_json() for st in self.steps]}
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = "path") -> ManipulationPath:
+        """The path of `to_json`'s dictionary; ValueError naming `source` and what is wrong."""
+        keys = ("task", "robot", "robot_pose_id", "robot_base_pose", "joint_names", "object_ids", "waypoints",
+                "steps")
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: a path file holds one JSON object")
+        missing = [k for k in keys if k not in data]
+        if missing:
+            raise ValueError(f"{source}: missing keys {', '.join(missing)}")
+        if not isinstance(data["waypoints"], list) or not isinstance(data["steps"], list):
+            raise ValueError(f"{source}: waypoints and steps must be lists")
+        waypoints = [PathPoint.from_json(w, f"{source}: waypoint {k}") for k, w in enumerate(data["waypoints"])]
+        steps = [Step.from_json(st, f"{source}: step {k}") for k, st in enumerate(data["steps"])]
+        return cls(**{k: data[k] for k in keys[:6]}, waypoints=waypoints, steps=steps)
 
     def save(self, path: str | Path) -> None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -196,12 +276,7 @@ class ManipulationPath:
             data = json.loads(Path(path).read_text())
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path}: not a JSON path file: {exc}") from None
-        missing = [k for k in ("task", "robot", "robot_pose_id", "robot_base_pose", "joint_names",
-                               "object_ids", "waypoints", "steps") if k not in data]
-        if missing:
-            raise ValueError(f"{path}: missing keys {', '.join(missing)}")
-        return cls(**{k: data[k] for k in ("task", "robot", "robot_pose_id", "robot_base_pose", "joint_names",
-                                           "object_ids", "waypoints", "steps")})
+        return cls.from_json(data, str(path))
 
     def configurations(self) -> np.ndarray:
-        return np.array([w["q"] for w in self.waypoints], dtype=float)
+        return np.array([w.q for w in self.waypoints], dtype=float)

@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
-from demo_planner_ros.planning.path import ManipulationPath
+from demo_planner_ros.planning.path import ManipulationPath, PathPoint
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.placement import placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
@@ -73,14 +73,6 @@ class ValidationReport:
         return not self.problems
 
 
-def _state_parts(label: str, held: str | None) -> tuple[str | None, str | None]:
-    """(held object, handle) from a state label `grasp_j:object/handle`."""
-    if held is None or ":" not in label:
-        return None, None
-    object_id, _, handle = label.split(":", 1)[1].partition("/")
-    return object_id, handle
-
-
 def _log6_norm(a: pin.SE3, b: pin.SE3) -> float:
     return float(np.linalg.norm(pin.log6(a.inverse() * b).vector))
 
@@ -90,13 +82,7 @@ def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[li
     NaN, non-unit quaternions)."""
     poses = []
     for k, w in enumerate(path.waypoints):
-        if not isinstance(w, dict) or not {"q", "objects", "state", "held"} <= set(w):
-            return None, f"waypoint {k}: needs the keys q, objects, state, held"
-        try:
-            q = np.asarray(w["q"], dtype=float)
-            objects = np.asarray(w["objects"], dtype=float)
-        except (TypeError, ValueError):
-            return None, f"waypoint {k}: q and objects must be numbers"
+        q, objects = w.q, w.objects
         if q.shape != (nq,):
             return None, f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
         if not np.all(np.isfinite(q)):
@@ -176,10 +162,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             problems.append("... (more problems not listed)")
             break
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
-        held0, _ = _state_parts(w0["state"], w0["held"])
-        held1, _ = _state_parts(w1["state"], w1["held"])
-        _check_placed_motion(scene, object_ids, poses, q, placed, k, {held0, held1}, p, problems)
-        if w0["state"] != w1["state"]:
+        held0 = w0.held
+        _check_placed_motion(scene, object_ids, poses, q, placed, k, {held0, w1.held}, p, problems)
+        if w0.state != w1.state:
             if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
             continue
@@ -191,7 +176,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
         # One model per state and resting poses (the held object's moves with the gripper); objects
         # riding on a moving base need another model than parked ones.
-        key = (w0["state"], tuple(tuple(np.round(pin.SE3ToXYZQUAT(x), 6)) for oid, x in
+        key = (w0.state, tuple(tuple(np.round(pin.SE3ToXYZQUAT(x), 6)) for oid, x in
                                   zip(object_ids, poses[k]) if oid != held0),
                tuple(pl.support for pl in placements.values()))
         checker = checkers.get(key)
@@ -215,8 +200,8 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     return report
 
 
-def _grasp_of(scene: Scene, waypoint: dict) -> Grasp | None:
-    held, handle = _state_parts(waypoint["state"], waypoint["held"])
+def _grasp_of(scene: Scene, waypoint: PathPoint) -> Grasp | None:
+    held, handle = waypoint.held, waypoint.state.handle
     if held is None or held not in scene.object_types:
         return None
     usable = {h.name: h for h in scene.handles(held)}
@@ -235,7 +220,7 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
     object_ids = list(path.object_ids)
     for k, w in enumerate(path.waypoints):
         supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
-        held, handle_name = _state_parts(w["state"], w["held"])
+        held, handle_name = w.held, w.state.handle
         for i, oid in enumerate(object_ids):
             if oid == held:  # grasped must hold; whether it is also placed matters to no rule
                 usable = {h.name: h for h in scene.handles(oid)}

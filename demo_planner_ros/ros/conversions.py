@@ -158,17 +158,9 @@ def trajectory_to_msg(trajectory: Any, frame_id: str = "world", stamp: Time | No
 
 
 def steps_to_msgs(steps: Iterable[Any]) -> list[ManipulationStep]:
-    """ManipulationSteps of planning.path.Step objects (or dicts with first_point/last_point)."""
-    out = []
-    for s in steps:
-        if isinstance(s, Mapping):
-            action, oid, handle, first, last = (s["action"], s["object_id"], s["handle"], s["first_point"],
-                                                s["last_point"])
-        else:
-            action, oid, handle, first, last = s.action, s.object_id, s.handle, s.first, s.last
-        out.append(ManipulationStep(action=action, object_id=oid or "", handle=handle or "",
-                                    first_point=int(first), last_point=int(last)))
-    return out
+    """ManipulationSteps of planning.path.Step objects."""
+    return [ManipulationStep(action=s.action, object_id=s.object_id or "", handle=s.handle or "",
+                             first_point=int(s.first), last_point=int(s.last)) for s in steps]
 
 
 def outcome_to_result(job_id: int, outcome: Any, frame_id: str = "world", stamp: Time | None = None) -> PlanResult:

@@ -82,17 +82,17 @@ def path_timeline(path: ManipulationPath, scene) -> Timeline:
     handles = _held_handles(path)
     lo, hi = robot.spec.finger_range
     for k, w in enumerate(path.waypoints):
-        if w.get("held") and handles[k]:
-            width = grasp_width(scene.object_types[w["held"]], handles[k])
+        if w.held and handles[k]:
+            width = grasp_width(scene.object_types[w.held], handles[k])
             q[k, fingers] = float(np.clip(width / 2.0, lo, hi))
     times = np.zeros(len(q))
     for k in range(1, len(q)):
-        if path.waypoints[k].get("state") != path.waypoints[k - 1].get("state"):
+        if path.waypoints[k].state != path.waypoints[k - 1].state:
             dt = FINGER_MOTION_S
         else:
             dt = max(MIN_SEGMENT_S, float(np.max(np.abs(q[k, arm] - q[k - 1, arm]) / vmax[arm])))
         times[k] = times[k - 1] + dt
-    poses = np.array([w["objects"] for w in path.waypoints], dtype=float).reshape(len(q), len(path.object_ids), 7)
+    poses = np.array([w.objects for w in path.waypoints], dtype=float).reshape(len(q), len(path.object_ids), 7)
     return Timeline(times, q, poses)
 
 
@@ -100,11 +100,7 @@ def _check_waypoints(path: ManipulationPath, nq: int, robot: str) -> None:
     """A clear error naming the first malformed waypoint (a hand-edited or truncated file)."""
     k_objects = len(path.object_ids)
     for k, w in enumerate(path.waypoints):
-        try:
-            q = np.asarray(w["q"], dtype=float)
-            objects = np.asarray(w["objects"], dtype=float)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"path: waypoint {k} is malformed ({type(exc).__name__}: {exc})") from None
+        q, objects = w.q, w.objects
         if q.shape != (nq,) or not np.all(np.isfinite(q)):
             raise ValueError(f"path: waypoint {k} needs {nq} finite joint values for robot {robot}, "
                              f"got {q.size}")
@@ -117,10 +113,10 @@ def _held_handles(path: ManipulationPath) -> list[str]:
     """Handle name held at each waypoint ('' when nothing is held), from the path's steps."""
     out = [""] * len(path.waypoints)
     for s in path.steps:
-        if s["action"] in ("grasp", "transfer", "release") and s.get("handle"):
-            for k in range(max(0, s["first_point"]), min(len(out), s["last_point"] + 1)):
-                if path.waypoints[k].get("held") == s["object_id"]:
-                    out[k] = s["handle"]
+        if s.action in ("grasp", "transfer", "release") and s.handle:
+            for k in range(max(0, s.first), min(len(out), s.last + 1)):
+                if path.waypoints[k].held == s.object_id:
+                    out[k] = s.handle
     return out
 
 
@@ -366,9 +362,9 @@ def render_page(path: ManipulationPath, scene, demonstration=None, title: str | 
     commands.send(SetAnimation(animation, play=False, repetitions=1))
     summary = {"duration": timeline.duration, "waypoints": len(timeline.times), "mesh_faces": commands.faces,
                "keyframes": keyframes}
-    steps = [{"action": s["action"], "object_id": s["object_id"],
-              "start": float(timeline.times[min(s["first_point"], len(timeline.times) - 1)]),
-              "end": float(timeline.times[min(s["last_point"], len(timeline.times) - 1)])} for s in path.steps]
+    steps = [{"action": s.action, "object_id": s.object_id,
+              "start": float(timeline.times[min(s.first, len(timeline.times) - 1)]),
+              "end": float(timeline.times[min(s.last, len(timeline.times) - 1)])} for s in path.steps]
     heading = title or f"{path.task}: {path.robot} pose {path.robot_pose_id}"
     return _html(heading, commands.packed, timeline.duration, steps), summary
 

@@ -139,14 +139,14 @@ def test_solves_tiny_task_and_passes_validation(tiny_task):
     assert outcome.iterations > 0 and outcome.num_grasps >= 1 and outcome.path_length > 0
     path = outcome.path
     # Our own validator, independently of the adapter's check, from the saved JSON form.
-    report = validate_path(ManipulationPath(**path.to_json()), task=str(tiny_task))
+    report = validate_path(ManipulationPath.from_json(path.to_json()), task=str(tiny_task))
     assert report.valid, report.problems[:3]
     q = path.configurations()
     assert np.max(np.abs(np.diff(q, axis=0))) <= 0.05 + 1e-9
-    actions = [s["action"] for s in path.steps]
+    actions = [s.action for s in path.steps]
     assert actions[0] == "transit" and "grasp" in actions and "release" in actions and "transfer" in actions
-    labels = {w["state"] for w in path.waypoints}
-    assert any(label.startswith("grasp_0:box/") for label in labels)
+    labels = {w.state for w in path.waypoints}
+    assert any(label.step == 0 and label.object_id == "box" for label in labels)
     # Timed trajectory from the start configuration back to it, fingers closing at the grasp.
     traj = outcome.trajectory
     assert traj is not None and traj.duration > 0
@@ -154,7 +154,7 @@ def test_solves_tiny_task_and_passes_validation(tiny_task):
     grasp_step = next(s for s in traj.steps if s.action == "grasp")
     assert traj.points[grasp_step.last].positions[7] < traj.points[grasp_step.first].positions[7]
     # Box ends 0.3 m from where it started.
-    start, end = np.array(path.waypoints[0]["objects"][0][:3]), np.array(path.waypoints[-1]["objects"][0][:3])
+    start, end = path.waypoints[0].objects[0, :3], path.waypoints[-1].objects[0, :3]
     assert np.linalg.norm(start - end) == pytest.approx(0.3, abs=2e-3)
 
     # Same seed, same run (HPP's sampler is seeded through rand()).
@@ -185,10 +185,10 @@ def test_path_starts_and_ends_at_the_task_start_q_with_closed_fingers(tmp_path):
     assert np.allclose(q[1:-1][:, fingers].max(axis=0), 0.04)      # open while it works
     # The added finger motions are transit steps at both ends; the steps still cover the path.
     steps = outcome.path.steps
-    assert steps[0]["action"] == "transit" and steps[0]["first_point"] == 0
-    assert steps[-1]["action"] == "transit" and steps[-1]["last_point"] == len(q) - 1
-    assert all(a["last_point"] == b["first_point"] for a, b in zip(steps, steps[1:]))
-    assert validate_path(ManipulationPath(**outcome.path.to_json()), task=load_task(task)).valid
+    assert steps[0].action == "transit" and steps[0].first == 0
+    assert steps[-1].action == "transit" and steps[-1].last == len(q) - 1
+    assert all(a.last == b.first for a, b in zip(steps, steps[1:]))
+    assert validate_path(ManipulationPath.from_json(outcome.path.to_json()), task=load_task(task)).valid
     assert outcome.trajectory is not None and outcome.trajectory.duration > 0
 
 

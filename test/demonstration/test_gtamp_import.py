@@ -384,9 +384,9 @@ def test_imported_recording_plans_between_its_exact_subgoals(tmp_path: Path, she
     first, last = outcome.path.waypoints[0], outcome.path.waypoints[-1]
     subgoals = data["subgoal_objects_poses"][0]
     for waypoint, subgoal in ((first, subgoals[0]), (last, subgoals[-1])):
-        pose = se3_from_xyz_quat(waypoint["objects"][0][:3], waypoint["objects"][0][3:]).homogeneous
+        pose = se3_from_xyz_quat(waypoint.objects[0, :3], waypoint.objects[0, 3:]).homogeneous
         assert np.abs(pose[:3, 3] - subgoal[:3, 3]).max() <= 1e-3
         assert np.abs(pose[:3, :3] - subgoal[:3, :3]).max() <= 1e-3
     for waypoint in (first, last):
-        assert np.linalg.norm(np.array(waypoint["q"]) - BENCHMARK_INITIAL_Q["panda"]) <= 1e-4
+        assert np.linalg.norm(waypoint.q - BENCHMARK_INITIAL_Q["panda"]) <= 1e-4
     assert validate_path(outcome.path).valid

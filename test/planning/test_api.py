@@ -110,6 +110,6 @@ def test_the_plan_is_densified_and_checked_with_the_configurations_validation_se
     assert outcome.success, outcome.message
     q = outcome.path.configurations()
     same_state = [k for k in range(len(q) - 1)
-                  if outcome.path.waypoints[k]["state"] == outcome.path.waypoints[k + 1]["state"]]
+                  if outcome.path.waypoints[k].state == outcome.path.waypoints[k + 1].state]
     assert max(np.max(np.abs(q[k + 1] - q[k])) for k in same_state) <= 0.02 + 1e-9
     assert validate_path(outcome.path, config.validation).valid

@@ -34,11 +34,11 @@ def test_one_object_task_merges_trees_and_returns_a_valid_executable_path():
     assert 0 < outcome.path_length <= outcome.path_length_before_shortcut + 1e-9
     report = validate_path(outcome.path)
     assert report.valid, report.problems
-    actions = [s["action"] for s in outcome.steps]
+    actions = [s.action for s in outcome.steps]
     assert actions == ["transit", "approach", "grasp", "transfer", "release", "retreat", "transit"]
     # The timed trajectory ends where the path ends, fingers open; closed onto the box in transfer.
     traj = outcome.trajectory
-    assert np.allclose(traj.points[-1].positions[:7], outcome.path.waypoints[-1]["q"][:7], atol=1e-9)
+    assert np.allclose(traj.points[-1].positions[:7], outcome.path.waypoints[-1].q[:7], atol=1e-9)
     transfer = next(s for s in traj.steps if s.action == "transfer")
     fingers = traj.points[(transfer.first + transfer.last) // 2].positions[7:]
     assert np.all(fingers < 0.04) and np.all(fingers > 0.03)
@@ -53,8 +53,7 @@ def test_returned_paths_pass_validate(task, planner, pose):
     assert outcome.success, outcome.message
     report = validate_path(outcome.path)
     assert report.valid, report.problems
-    steps = outcome.path.waypoints
-    q = np.array([w["q"] for w in steps])
+    q = outcome.path.configurations()
     assert np.max(np.abs(np.diff(q, axis=0))) <= 0.05 + 1e-9
 
 
@@ -67,7 +66,7 @@ def test_validate_finds_a_tampered_path(tmp_path):
     mid = len(bad["waypoints"]) // 2
     bad["waypoints"][mid]["objects"][0][2] += 0.05
     path = tmp_path / "bad.json"
-    ManipulationPath(**bad).save(path)
+    ManipulationPath.from_json(bad).save(path)
     assert cli_main(["validate", str(path)]) == 1
     good = tmp_path / "good.json"
     outcome.path.save(good)
@@ -196,8 +195,8 @@ def test_waiter_path_with_objects_riding_on_the_moving_base_validates():
     # Somewhere the base drives with objects on its platform: they move in the world with it.
     q = outcome.path.configurations()
     moving = np.flatnonzero(np.abs(np.diff(q[:, :2], axis=0)).max(axis=1) > 1e-6)
-    riding = [k for k in moving if outcome.path.waypoints[k]["state"] == outcome.path.waypoints[k + 1]["state"]
-              and not np.allclose(outcome.path.waypoints[k]["objects"], outcome.path.waypoints[k + 1]["objects"])]
+    w = outcome.path.waypoints
+    riding = [k for k in moving if w[k].state == w[k + 1].state and not np.allclose(w[k].objects, w[k + 1].objects)]
     assert riding
 
 

@@ -4,7 +4,6 @@ and the object. Also: plan(PlanRequest()) never reports a path validate refuses,
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 
@@ -32,21 +31,29 @@ def planned() -> ManipulationPath:
 
 
 def _copy(path: ManipulationPath) -> ManipulationPath:
-    return ManipulationPath(**copy.deepcopy(path.to_json()))
+    """A copy through the file form (its waypoints can be replaced without touching the fixture's)."""
+    return ManipulationPath.from_json(path.to_json())
 
 
 def _indices(path: ManipulationPath, held: str | None) -> list[int]:
     """Waypoints inside a run of one state (neither end of the run), with `held` in the hand."""
     w = path.waypoints
     return [k for k in range(1, len(w) - 1)
-            if w[k]["held"] == held and w[k - 1]["state"] == w[k]["state"] == w[k + 1]["state"]]
+            if w[k].held == held and w[k - 1].state == w[k].state == w[k + 1].state]
 
 
 def _move(path: ManipulationPath, k: int, object_id: str, dxyz) -> None:
     i = path.object_ids.index(object_id)
-    pose = se3_from_xyzquat(path.waypoints[k]["objects"][i])
-    moved = pin.SE3(pose.rotation, pose.translation + np.asarray(dxyz, dtype=float))
-    path.waypoints[k]["objects"][i] = [float(v) for v in xyzquat_from_se3(moved)]
+    objects = path.waypoints[k].objects.copy()
+    pose = se3_from_xyzquat(objects[i])
+    objects[i] = xyzquat_from_se3(pin.SE3(pose.rotation, pose.translation + np.asarray(dxyz, dtype=float)))
+    path.waypoints[k] = dataclasses.replace(path.waypoints[k], objects=objects)
+
+
+def _set_joints(path: ManipulationPath, k: int, values: dict[int, float]) -> None:
+    q = path.waypoints[k].q.copy()
+    q[list(values)] = list(values.values())
+    path.waypoints[k] = dataclasses.replace(path.waypoints[k], q=q)
 
 
 def _problems(path: ManipulationPath, rule: str) -> list[str]:
@@ -77,7 +84,7 @@ def test_robot_starts_and_ends_at_the_start_configuration_fingers_included(plann
     path = _copy(planned)
     last = len(path.waypoints) - 1
     for k in (0, last):
-        path.waypoints[k]["q"][7] -= 5e-4              # one finger joint, 5e-4 > 1e-4
+        _set_joints(path, k, {7: path.waypoints[k].q[7] - 5e-4})    # one finger joint, 5e-4 > 1e-4
     found = _problems(path, "start/goal configuration")
     assert len(found) == 2 and "waypoint 0: robot start" in found[0] and f"waypoint {last}: robot end" in found[1]
     assert "distance 5.00e-04" in found[0]
@@ -86,7 +93,7 @@ def test_robot_starts_and_ends_at_the_start_configuration_fingers_included(plann
 def test_collision_of_the_held_object_with_the_fingers_is_not_exempt(planned):
     path = _copy(planned)
     k = _indices(path, "cracker_box")[5]
-    path.waypoints[k]["q"][7] = path.waypoints[k]["q"][8] = 0.0     # fingers shut on the box
+    _set_joints(path, k, {7: 0.0, 8: 0.0})             # fingers shut on the box
     found = _problems(path, "collision")
     assert found and f"waypoints {k - 1}-{k}" in found[0], found
     assert "finger" in found[0] and "cracker_box" in found[0]
@@ -112,10 +119,9 @@ def test_every_object_grasped_or_placed(planned):
     assert any(f"waypoint {j}: held object mustard_bottle is not grasped" in p for p in found), found
     # The benchmark's grasp test also asks for a usable handle (clearance <= the gripper's).
     path = _copy(planned)
-    label = path.waypoints[j]["state"]
-    for w in path.waypoints:
-        if w["state"] == label:
-            w["state"] = label.split("/")[0] + "/no_such_handle"
+    label = path.waypoints[j].state
+    unusable = dataclasses.replace(label, handle="no_such_handle")
+    path.waypoints = [dataclasses.replace(w, state=unusable) if w.state == label else w for w in path.waypoints]
     assert any("not a usable handle" in p for p in _problems(path, "grasped or placed"))
 
 
@@ -130,7 +136,7 @@ def test_placed_objects_do_not_move(planned):
 
 def test_plan_reports_failure_when_validation_refuses(planned):
     path = _copy(planned)
-    path.waypoints[0]["q"][0] += 0.01
+    _set_joints(path, 0, {0: path.waypoints[0].q[0] + 0.01})
     outcome = PlanOutcome(True, "solved", "demo_guided", path=path)
     _require_valid(outcome, Scene(load_task("shelf_2"), "panda", 0), ValidationParams())
     assert not outcome.success and outcome.trajectory is None
@@ -139,7 +145,7 @@ def test_plan_reports_failure_when_validation_refuses(planned):
 
 def test_nan_waypoint_and_bad_resolution_are_clear_errors(planned, tmp_path, capsys):
     path = _copy(planned)
-    path.waypoints[5]["q"][3] = float("nan")
+    _set_joints(path, 5, {3: float("nan")})
     file = tmp_path / "nan.json"
     file.write_text(json.dumps(path.to_json()))
     assert cli_main(["validate", str(file)]) == 1

@@ -74,15 +74,15 @@ def test_held_object_moves_with_the_gripper_and_fingers_close_on_it(solved, tmp_
     timeline = path_timeline(path, scene)
     assert np.all(np.diff(timeline.times) > 0) and timeline.duration > 1.0
 
-    held = [k for k, w in enumerate(path.waypoints) if w["held"] == "cracker_box"]
+    held = [k for k, w in enumerate(path.waypoints) if w.held == "cracker_box"]
     assert len(held) > 5
-    grasp = next(s for s in path.steps if s["action"] == "transfer")
-    handle = scene.object_types["cracker_box"].handle(grasp["handle"])
+    grasp = next(s for s in path.steps if s.action == "transfer")
+    handle = scene.object_types["cracker_box"].handle(grasp.handle)
     fingers = list(scene.robot.finger_q_indices)
     expected_width = grasp_width(scene.object_types["cracker_box"], handle) / 2
     for k in held:
         np.testing.assert_allclose(timeline.q[k, fingers], expected_width, atol=1e-9)
-    free = [k for k, w in enumerate(path.waypoints) if w["held"] is None]
+    free = [k for k, w in enumerate(path.waypoints) if w.held is None]
     np.testing.assert_allclose(timeline.q[free][:, fingers], scene.robot.spec.finger_open)
 
     # The page's clip of the box: at every held waypoint's time, the pose the gripper holds it at.
