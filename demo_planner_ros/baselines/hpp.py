@@ -112,7 +112,7 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
                            robot_base_pose=pose_to_dict(scene.robot.base_pose), joint_names=joint_names,
                            object_ids=list(scene.object_ids))
     grasps = releases = 0
-    label, held, handle = StateLabel(0), None, None
+    label = StateLabel(0)
     steps: list[Step] = []
 
     def emit(action: str, object_id: str, handle_name: str, first: int, last: int) -> None:
@@ -133,37 +133,35 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
         grasp = held_in_hpp_state(seg["state"])
         if grasp is not None and grasp[0] not in scene.object_ids:
             grasp = None
-        new_held = grasp[0] if grasp else None
-        if out.waypoints and (new_held, grasp[1] if grasp else None) != (held, handle):
+        if out.waypoints and grasp != ((label.object_id, label.handle) if label.is_grasp else None):
             # Event at the shared configuration: the last waypoint again, in the new state.
             first = len(out.waypoints) - 1
             last_q = out.waypoints[-1].q
-            if new_held is not None:
-                label, held, handle = StateLabel(grasps, grasp[0], grasp[1]), grasp[0], grasp[1]
+            if grasp is not None:
+                label = StateLabel(grasps, *grasp)
                 grasps += 1
-                event = ("grasp", held, handle)
+                emit("grasp", label.object_id, label.handle, first, first + 1)
             else:
-                event = ("release", held, handle)
+                emit("release", label.object_id, label.handle, first, first + 1)
                 releases += 1
-                label, held, handle = StateLabel(releases), None, None
+                label = StateLabel(releases)
             q_event = samples[0].copy()
             if np.max(np.abs(q_event[robot_ranks] - last_q)) <= EVENT_TOLERANCE:
                 q_event[robot_ranks] = last_q   # exactly equal, as validation wants at an event
             add(q_event)                        # else validation reports the jump
-            emit(event[0], event[1] or "", event[2] or "", first, first + 1)
             samples = samples[1:]
         elif out.waypoints:
             samples = samples[1:]         # shared end point of two paths in the same state
-        elif new_held is not None:
-            label, held, handle = StateLabel(grasps, grasp[0], grasp[1]), grasp[0], grasp[1]
+        elif grasp is not None:
+            label = StateLabel(grasps, *grasp)
             grasps += 1
         start = len(out.waypoints) - 1
         for q in samples:
             add(q)
         end = len(out.waypoints) - 1
         if end > max(start, 0):
-            if held is not None:
-                action, oid, hname = "transfer", held, handle
+            if label.is_grasp:
+                action, oid, hname = "transfer", label.object_id, label.handle
             elif i in approach_edges:
                 nxt = next((s for s in segments[i + 1:] if held_in_hpp_state(s["state"]) is not None
                             or s["transition"][-3:] not in ("_12", "_21")), None)
