@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.reachability import find_pick_transitions
+from demo_planner_ros.planning.reachability import ReachabilityParams, find_pick_transitions
 from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.tracking import straight_carry_reach
 from demo_planner_ros.planning.transitions import TransitionSampler
@@ -35,8 +35,14 @@ def with_base_pose(task: Task, robot: str, pose: pin.SE3) -> Task:
     return trial
 
 
+# The stored base poses of the bundled tasks were drawn and checked this way (one handle after the
+# other, 15 attempts per handle and end); `sample-poses` and `--check` reproduce them with it.
+POSE_CHECK_ATTEMPTS = 15
+POSE_CHECK_ORDER = "handle_by_handle"
+
+
 def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Generator,
-                    attempts_per_end: int = 15) -> PoseCheck:
+                    attempts_per_end: int = POSE_CHECK_ATTEMPTS) -> PoseCheck:
     """Whether the robot at `pose` can start, end, and do every grasp and release of the task."""
     scene = Scene(with_base_pose(task, robot, pose), robot, 0)
     graph = ConstraintGraph(scene)
@@ -47,8 +53,9 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
             return PoseCheck(False, f"{name} configuration in collision: {checker.collisions(q0)[:2]}")
     ik = InverseKinematics(scene.robot)
     sampler = TransitionSampler(graph, ik, resolution=RrtParams().resolution)
+    reachability = ReachabilityParams(attempts=attempts_per_end, order=POSE_CHECK_ORDER)
     for j in range(graph.num_picks):
-        _, why = find_pick_transitions(graph, sampler, j, rng, attempts_per_end, q0)
+        _, why = find_pick_transitions(graph, sampler, j, rng, reachability, q0)
         if why is not None:
             return PoseCheck(False, why)
     if task.straight_carries:

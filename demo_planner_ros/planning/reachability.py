@@ -40,62 +40,50 @@ def _stage_name(graph: ConstraintGraph, stage: int) -> str:
 
 
 def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
-                          rng: np.random.Generator, attempts_per_end: int, seed_q: np.ndarray,
+                          rng: np.random.Generator, params: ReachabilityParams, seed_q: np.ndarray,
                           termination: Termination | None = None, branch_of: np.ndarray | None = None,
-                          order: str = "handle_by_handle") -> tuple[list, str | None]:
+                          branch_probability: float = 1.0) -> tuple[list, str | None]:
     """Samples of pick j's grasp and release through one handle that allows both.
 
     A pick keeps its handle from grasp to release, so a handle whose grasp works but whose release
     does not is of no use. Returns (samples found, None) or (samples, why no handle works).
 
-    Every handle gets `attempts_per_end` samples per end before it is given up. `order`:
+    Every handle gets `params.attempts` samples per end before it is given up. `params.order`:
     "handle_by_handle" spends them on one handle after the other, seeding every other attempt at
     `seed_q`; "handles_in_turn" gives each handle one attempt per round, seeding only a handle end's
     first attempt (IK from the same seed descends the same way every time), so that a working
-    handle is found before the others have used their budget."""
-    if order not in REACHABILITY_ORDERS:
-        raise ValueError(f"unknown reachability order {order!r} (orders: {', '.join(REACHABILITY_ORDERS)})")
+    handle is found before the others have used their budget. A sample keeps `branch_of`'s IK
+    branch with probability `branch_probability` (`RrtParams.start_branch`; no draw at 1)."""
+    if params.order not in REACHABILITY_ORDERS:
+        raise ValueError(f"unknown reachability order {params.order!r} "
+                         f"(orders: {', '.join(REACHABILITY_ORDERS)})")
+    in_turn = params.order == "handles_in_turn"
     found = []
     tried = {"grasp": 0, "release": 0}
     handles = list(rng.permutation(np.array(graph.grasps[j], dtype=object)))
     end_of = {(t.grasp, t.kind): t for t in graph.transitions if t.grasp in handles}
-    if order == "handles_in_turn":
-        pending = {state: ["grasp", 0] for state in handles}       # state -> [end it needs, attempts]
-        while pending:
-            for state in list(pending):
-                if termination is not None and termination.reason(0) is not None:
-                    return found, None
-                kind, attempts = pending[state]
-                sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if attempts == 0 else None,
-                                            branch_of=branch_of)
-                if sample is not None:
-                    found.append(sample)
-                    tried[kind] += 1
-                    if kind == "release":
-                        return found, None
-                    pending[state] = ["release", 0]
-                elif attempts + 1 >= attempts_per_end:
-                    del pending[state]
-                else:
-                    pending[state][1] = attempts + 1
-    else:
-        for state in handles:
-            ends = {}
-            for kind in ("grasp", "release"):
-                for k in range(attempts_per_end):
-                    if termination is not None and termination.reason(0) is not None:
-                        return found, None
-                    sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if k % 2 == 0 else None,
-                                                branch_of=branch_of)
-                    if sample is not None:
-                        ends[kind] = sample
-                        found.append(sample)
-                        break
-                tried[kind] += kind in ends
-                if kind not in ends:
-                    break
-            if len(ends) == 2:
+    pending = {state: ["grasp", 0] for state in handles}       # state -> [end it needs, attempts so far]
+    while pending:
+        # A round: one attempt for every handle still pending, or for the first one only.
+        for state in list(pending) if in_turn else [next(iter(pending))]:
+            if termination is not None and termination.reason(0) is not None:
                 return found, None
+            kind, attempts = pending[state]
+            seeded = attempts == 0 if in_turn else attempts % 2 == 0
+            branch = branch_of if branch_of is not None and (branch_probability >= 1.0
+                                                             or rng.random() < branch_probability) else None
+            sample = transitions.sample(end_of[(state, kind)], rng, seed_q=seed_q if seeded else None,
+                                        branch_of=branch)
+            if sample is not None:
+                found.append(sample)
+                tried[kind] += 1
+                if kind == "release":
+                    return found, None
+                pending[state] = ["release", 0]
+            elif attempts + 1 >= params.attempts:
+                del pending[state]
+            else:
+                pending[state][1] = attempts + 1
     object_id = graph.picked_object(j)
     n = len(graph.grasps[j])
     if tried["grasp"] == 0:
@@ -106,7 +94,7 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
         why = (f"has no handle that allows both the grasp at its {_stage_name(graph, j)} and the "
                f"release at its {_stage_name(graph, j + 1)}")
     return found, (f"object {object_id} {why}: no collision-free IK grasp found over its {n} handles "
-                   f"({attempts_per_end} attempts per handle and end)")
+                   f"({params.attempts} attempts per handle and end)")
 
 
 def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
@@ -114,20 +102,19 @@ def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, r
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
     Returns why the problem is infeasible (object and placement named), or None."""
-    attempts, time_share, order = params.attempts, params.time_share, params.order
+    start_branch = rrt.params.start_branch
     for j in range(graph.num_picks):
         rounds = 0
         while True:
-            # The samples root trees: on the start's IK branch when the search keeps to it.
-            branch = rrt.q_start if rrt.params.start_branch == 1.0 else None
-            samples, why = find_pick_transitions(graph, transitions, j, rng, attempts, rrt.q_start, termination,
-                                                 branch, order)
+            # The samples root trees: on the start's IK branch as often as the search's own samples are.
+            samples, why = find_pick_transitions(graph, transitions, j, rng, params, rrt.q_start, termination,
+                                                 rrt.q_start if start_branch > 0 else None, start_branch)
             for sample in samples:
                 rrt.add_transition_tree(sample)
             rounds += 1
             if why is None:
                 break
-            budget = time_share * termination.max_time
+            budget = params.time_share * termination.max_time
             if not budget or termination.elapsed() >= budget:
                 return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"
     return None

@@ -286,7 +286,7 @@ def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nea
 def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
     """reachability_order: on shelf_2 (Panda) some handles of each object cannot be grasped or
     released at all; handle_by_handle spends all their attempts before trying the next handle."""
-    from demo_planner_ros.planning.reachability import find_pick_transitions
+    from demo_planner_ros.planning.reachability import ReachabilityParams, find_pick_transitions
     from demo_planner_ros.planning.transitions import TransitionSampler
 
     scene = Scene(load_task("shelf_2"), "panda", 0)
@@ -295,8 +295,9 @@ def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
     for order in ("handle_by_handle", "handles_in_turn"):
         sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
-            samples, why = find_pick_transitions(graph, sampler, j, np.random.default_rng(1), 25,
-                                                 scene.start_configuration(), order=order)
+            samples, why = find_pick_transitions(graph, sampler, j, np.random.default_rng(1),
+                                                 ReachabilityParams(attempts=25, order=order),
+                                                 scene.start_configuration())
             assert why is None, (order, why)
             # The last sample is the release through a handle whose grasp was sampled too.
             release = samples[-1].transition
@@ -305,8 +306,8 @@ def test_handles_in_turn_finds_a_working_handle_with_fewer_samples():
         counts[order] = sampler.attempts
     assert counts["handles_in_turn"] * 2 <= counts["handle_by_handle"], counts
     with pytest.raises(ValueError, match="unknown reachability order"):
-        find_pick_transitions(graph, sampler, 0, np.random.default_rng(1), 1, scene.start_configuration(),
-                              order="random")
+        find_pick_transitions(graph, sampler, 0, np.random.default_rng(1),
+                              ReachabilityParams(attempts=1, order="random"), scene.start_configuration())
 
 
 def test_uniform_samples_keep_the_start_branch_when_asked_and_change_nothing_on_the_panda():

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.reachability import find_pick_transitions
+from demo_planner_ros.planning.reachability import ReachabilityParams, find_pick_transitions
 from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.scene.ik import InverseKinematics
@@ -22,6 +22,8 @@ FIXED_ROBOTS = ("panda", "ur5", "iiwa")
 # The synthesized fixed-base tasks. The real recordings' tasks (gtamp_*) keep the benchmark's own
 # base poses, ids aligned with it, feasible or not: test/demonstration/test_gtamp_recordings.py.
 BUNDLED = [n for n in bundled_task_names() if n != "waiter" and not n.startswith("gtamp_")]
+# The stored poses are checked one handle after the other, 40 attempts per handle and end.
+EVERY_HANDLE_40 = ReachabilityParams(attempts=40, order="handle_by_handle")
 
 
 def test_bundled_tasks_exist():
@@ -56,7 +58,7 @@ def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robo
         assert graph.checker(graph.goal_state).is_valid(q0), (pose_id, "goal")
         sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
-            samples, why = find_pick_transitions(graph, sampler, j, rng, 40, q0)
+            samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
             assert why is None, f"pose {pose_id}: {why}"
             # Each sample's grasp configuration puts the gripper on the handle of the resting object.
             sample = samples[-1]
@@ -107,7 +109,9 @@ def test_held_object_collides_but_not_with_the_fingers():
     scene = Scene(load_task("shelf_1"), "panda", 0)
     graph = ConstraintGraph(scene)
     sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
-    samples, why = find_pick_transitions(graph, sampler, 0, np.random.default_rng(2), 25, scene.start_configuration())
+    samples, why = find_pick_transitions(graph, sampler, 0, np.random.default_rng(2),
+                                         ReachabilityParams(attempts=25, order="handle_by_handle"),
+                                         scene.start_configuration())
     assert why is None
     sample = next(s for s in samples if s.transition.kind == "grasp")
     q_lift, grasp_state = sample.waypoints[-1]
@@ -214,7 +218,7 @@ def test_waiter_task_loads_and_every_pick_is_executable_for_the_mobile_robot():
         assert graph.checker(graph.goal_state).is_valid(q0)
         sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
-            samples, why = find_pick_transitions(graph, sampler, j, rng, 40, q0)
+            samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
             assert why is None, f"pose {pose_id}: {why}"
     # An object on the platform rides with the base: its world pose follows the base joints.
     scene = Scene(task, "kmr_iiwa", 0)
