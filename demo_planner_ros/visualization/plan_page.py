@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import se3_from_xyzquat
+from demo_planner_ros.geometry import se3_from_xyzquat, slerp_xyzw
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.timing import TimingParams
 from demo_planner_ros.scene.objects import grasp_width
@@ -209,21 +209,9 @@ def _object_tracks(path: ManipulationPath, timeline: Timeline) -> dict[str, np.n
             for i, oid in enumerate(path.object_ids)}
 
 
-def _slerp(q0: np.ndarray, q1: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Quaternions (x y z w) between q0 and q1 at fractions s, as three.js interpolates them."""
-    dot = float(np.dot(q0, q1))
-    if dot < 0:
-        q1, dot = -q1, -dot
-    angle = np.arccos(min(1.0, dot))
-    if angle < 1e-9:
-        return np.repeat(q0[None], len(s), axis=0)
-    w0, w1 = np.sin((1 - s) * angle) / np.sin(angle), np.sin(s * angle) / np.sin(angle)
-    return w0[:, None] * q0 + w1[:, None] * q1
-
-
 def keyframe_indices(times: np.ndarray, positions: np.ndarray, quaternions: np.ndarray) -> list[int]:
     """The waypoints a node's clip needs: a keyframe is dropped when interpolating its neighbours (as
-    the viewer does: positions linearly, rotations by slerp, in time) puts the node within
+    the viewer does: positions linearly, rotations by slerp on the shorter arc, in time) puts the node within
     KEYFRAME_POSITION_TOL and KEYFRAME_ANGLE_TOL of it. Greedy: each kept keyframe reaches as far
     as it can, at most MAX_KEYFRAME_GAP waypoints."""
     n = len(times)
@@ -233,7 +221,7 @@ def keyframe_indices(times: np.ndarray, positions: np.ndarray, quaternions: np.n
         s = (times[j] - times[a]) / max(times[k] - times[a], 1e-12)
         position_error = np.linalg.norm(positions[a] + s[:, None] * (positions[k] - positions[a]) - positions[j],
                                         axis=1)
-        dots = np.abs(np.einsum("ij,ij->i", _slerp(quaternions[a], quaternions[k], s), quaternions[j]))
+        dots = np.abs(np.einsum("ij,ij->i", slerp_xyzw(quaternions[a], quaternions[k], s), quaternions[j]))
         angle_error = 2 * np.arccos(np.clip(dots, 0.0, 1.0))
         if (position_error.max() > KEYFRAME_POSITION_TOL or angle_error.max() > KEYFRAME_ANGLE_TOL
                 or k - a > MAX_KEYFRAME_GAP):
