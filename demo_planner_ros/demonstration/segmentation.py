@@ -18,6 +18,7 @@ object that moves relative to every support it could rest on is refused as befor
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -73,12 +74,19 @@ class SegmentationParams:
     support_motion_window: int = 31
 
     def __post_init__(self) -> None:
-        for name in ("min_contact_frames", "min_release_frames", "motion_window", "support_motion_window"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"segmentation params: {name} must be >= 1")
-        for name in ("settle_frames", "in_hand_window"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"segmentation params: {name} must be >= 0")
+        # Values that would mean something else (no debouncing at 0 frames, every rest a motion at
+        # 0 m) are refused, whether a task file or a planner override (`segmentation.NAME`) gives them.
+        ranges = {**dict.fromkeys(("min_contact_frames", "min_release_frames", "motion_window",
+                                   "support_motion_window"), (1, math.inf, False)),
+                  **dict.fromkeys(("settle_frames", "in_hand_window", "gap"), (0, math.inf, False)),
+                  **dict.fromkeys(("outlier_mad_k", "max_rest_motion", "support_distance",
+                                   "in_hand_max_translation", "in_hand_max_rotation"), (0, math.inf, True)),
+                  "min_confidence": (0, 1, False)}
+        for name, (lo, hi, open_lo) in ranges.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and lo <= value <= hi and not (open_lo and value == lo)):
+                allowed = (f"> {lo:g}" if open_lo else f">= {lo:g}") + ("" if math.isinf(hi) else f" and <= {hi:g}")
+                raise ValueError(f"segmentation.{name} must be a finite number {allowed}, got {value}")
 
 
 @dataclass

@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 from demo_planner_ros.baselines.hpp_settings import VARIANTS as HPP_VARIANTS, HppSettings
 from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.demonstration.segmentation import SegmentationParams
 from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams
 from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
 from demo_planner_ros.planning.reachability import REACHABILITY_ORDERS, ReachabilityParams
@@ -33,16 +34,22 @@ from demo_planner_ros.planning.transitions import TransitionParams
 from demo_planner_ros.planning.validation import ValidationParams
 from demo_planner_ros.scene.ik import IkParams
 from demo_planner_ros.scene.scene import Scene
-from demo_planner_ros.scene.task import Task, load_task
+from demo_planner_ros.scene.task import Task, load_task, segmentation_params
 
 # ---------------------------------------------------------------------------------------- config
 
 @dataclass(frozen=True)
 class PlannerConfig:
     """Everything tunable, by stage. The planned path is checked with `validation`, the section
-    `demo-planner validate` uses, so that a path the planner calls solved passes it."""
+    `demo-planner validate` uses, so that a path the planner calls solved passes it.
+
+    A task file may set segmentation parameters of its own (its `segmentation:` mapping, e.g. the
+    imported recordings' curated contacts). What segments a task's demonstration is, lowest first:
+    the `SegmentationParams` defaults, the task file's values, the settings this configuration sets
+    (named in `with_overrides`, or given a value other than the default): `segmentation_for`."""
 
     ik: IkParams = field(default_factory=IkParams)             # transition and reachability IK
+    segmentation: SegmentationParams = field(default_factory=SegmentationParams)   # demonstration -> stages
     sampling: GuidedSamplingParams = field(default_factory=GuidedSamplingParams)   # demo_guided targets
     transitions: TransitionParams = field(default_factory=TransitionParams)
     reachability: ReachabilityParams = field(default_factory=ReachabilityParams)
@@ -51,6 +58,9 @@ class PlannerConfig:
     timing: TimingParams = field(default_factory=TimingParams)
     validation: ValidationParams = field(default_factory=ValidationParams)
     hpp: HppSettings = field(default_factory=HppSettings)
+    # Dotted names set through `with_overrides`: they win over a task file's values even when equal
+    # to the default (`segmentation.refuse_resting_motion=true` on an imported recording). Not a setting.
+    overridden: frozenset[str] = field(default=frozenset(), metadata={"setting": False})
 
     def values(self) -> dict[str, Any]:
         """Every setting by dotted name."""
@@ -71,7 +81,17 @@ class PlannerConfig:
             converted = _convert(name, current[dotted], value)
             _check_range(name, dotted, converted, value)
             config = _replace_path(config, dotted.split("."), converted)
+            config = replace(config, overridden=config.overridden | {dotted})
         return config
+
+    def segmentation_for(self, task: Task) -> SegmentationParams:
+        """The segmentation parameters of the task's demonstrations: this configuration's
+        segmentation settings where it sets them, else the task file's, else the defaults."""
+        defaults = SegmentationParams()
+        own = {f.name: getattr(self.segmentation, f.name) for f in fields(SegmentationParams)
+               if f"segmentation.{f.name}" in self.overridden
+               or getattr(self.segmentation, f.name) != getattr(defaults, f.name)}
+        return segmentation_params({**task.segmentation, **own})
 
 
 # Flat names of earlier releases (PlannerParams fields) -> dotted names.
@@ -145,6 +165,8 @@ def parse_overrides(items: Iterable[str], flag: str = "--param") -> dict[str, st
 def _leaves(obj: Any, prefix: str = "") -> dict[str, Any]:
     out = {}
     for f in fields(obj):
+        if not f.metadata.get("setting", True):
+            continue
         value = getattr(obj, f.name)
         if is_dataclass(value):
             out.update(_leaves(value, f"{prefix}{f.name}."))
@@ -334,7 +356,8 @@ def plan(request: PlanRequest) -> PlanOutcome:
     entry = planner_entry(request.planner)
     task = request.task if isinstance(request.task, Task) else load_task(request.task)
     scene = Scene(task, request.robot, request.robot_pose_id)
-    problem = build_problem(scene, load_demonstration(request.demonstration, scene))
+    problem = build_problem(scene, load_demonstration(request.demonstration, scene),
+                            request.config.segmentation_for(task))
     if entry.needs_demonstration and problem.segmentation is None:
         raise ValueError(f"planner {entry.name} needs a demonstration; task {task.name} has no bag "
                          "and none was given")

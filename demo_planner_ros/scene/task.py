@@ -108,7 +108,8 @@ class Task:
     # (the tunnel): a base pose qualifies only if the gripper can carry the object along that line.
     straight_carries: bool = False
     # Overrides of demonstration.segmentation.SegmentationParams for this task's demonstrations, e.g.
-    # an imported benchmark recording whose hand contacts are curated (no debouncing).
+    # an imported benchmark recording whose hand contacts are curated (no debouncing). A planner
+    # configuration's own segmentation settings win over them (`PlannerConfig.segmentation_for`).
     segmentation: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -339,8 +340,10 @@ def segmentation_params(overrides: dict[str, Any]):
         raise TaskError(f"segmentation: unknown parameter(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
     try:
         return SegmentationParams(**overrides)
-    except (TypeError, ValueError) as exc:
+    except TypeError as exc:
         raise TaskError(f"segmentation: {exc}") from None
+    except ValueError as exc:   # names the setting already (segmentation.NAME)
+        raise TaskError(str(exc)) from None
 
 
 def bundled_task_names() -> list[str]:

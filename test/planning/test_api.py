@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from demo_planner_ros.cli import main as cli_main
+from demo_planner_ros.demonstration.segmentation import DemonstrationError, SegmentationParams
 from demo_planner_ros.planning.api import (
     FLAT_NAMES,
     PLANNERS,
@@ -22,6 +24,7 @@ from demo_planner_ros.planning.api import (
     planner_entry,
 )
 from demo_planner_ros.planning.validation import validate_path
+from demo_planner_ros.scene.task import load_task
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
 
@@ -70,9 +73,47 @@ def test_unknown_names_wrong_types_and_out_of_range_values_are_refused_clearly()
     assert config.with_overrides({"rotation_noise": math.radians(2)}).sampling.rotation_sigma == math.radians(2)
 
 
+def test_segmentation_settings_beat_the_task_files_which_beat_the_defaults():
+    task = load_task("gtamp_shelf_1")   # its file: min_contact_frames 1, min_release_frames 1, refuse off
+    curated = {"min_contact_frames": 1, "min_release_frames": 1, "refuse_resting_motion": False}
+    assert task.segmentation == curated
+    assert PlannerConfig().segmentation_for(task) == SegmentationParams(**curated)
+    assert PlannerConfig().segmentation_for(load_task("shelf_1")) == SegmentationParams()
+    # A setting the user names wins, even at its default value; the task file keeps the rest.
+    config = PlannerConfig().with_overrides({"segmentation.refuse_resting_motion": "true",
+                                             "segmentation.in_hand_window": 5})
+    assert config.segmentation_for(task) == SegmentationParams(**{**curated, "refuse_resting_motion": True},
+                                                               in_hand_window=5)
+    # So does a configuration built with a section of its own.
+    direct = PlannerConfig(segmentation=SegmentationParams(min_contact_frames=4))
+    assert direct.segmentation_for(task).min_contact_frames == 4
+    assert "overridden" not in config.values() and config.get("segmentation.in_hand_window") == 5
+    with pytest.raises(ValueError, match=r"segmentation.min_contact_frames must be a finite number >= 1, got 0"):
+        config.with_overrides({"segmentation.min_contact_frames": "0"})
+    with pytest.raises(ValueError, match=r"segmentation.min_confidence must be a finite number >= 0 and <= 1"):
+        config.with_overrides({"segmentation.min_confidence": 2})
+    with pytest.raises(ValueError, match=r"'segmentation.window' is not a planner parameter \(known: .*"
+                                         r"segmentation.motion_window"):
+        config.with_overrides({"segmentation.window": 5})
+
+
+def test_a_segmentation_override_reaches_the_segmentation(capsys):
+    """gtamp_shelf_1's mustard bottle drifts 6 cm while resting: its task file lets that pass, the
+    default refuses it. The user's default-valued override must win over the task file."""
+    config = PlannerConfig().with_overrides({"segmentation.refuse_resting_motion": "true"})
+    with pytest.raises(DemonstrationError, match=r"object 'mustard_bottle' moves 6\.0 cm"):
+        plan(PlanRequest("gtamp_shelf_1", "panda", 0, planner="keypoint", max_iterations=1, config=config))
+    assert cli_main(["plan", "--task", "gtamp_shelf_1", "--planner", "keypoint", "--max-iterations", "1",
+                     "--param", "segmentation.refuse_resting_motion=true"]) == 2
+    assert "object 'mustard_bottle' moves 6.0 cm" in capsys.readouterr().err
+    assert cli_main(["plan", "--task", "shelf_1", "--param", "segmentation.gap=-1"]) == 2
+    assert "segmentation.gap must be a finite number >= 0, got -1" in capsys.readouterr().err
+
+
 def test_parse_overrides_names_the_flag():
     assert parse_overrides(["translation_noise=0.1", " search.seed_noise = 0.05 "]) == {
         "translation_noise": "0.1", "search.seed_noise": "0.05"}
+    assert parse_overrides(["segmentation.gap=0.002"], "--variant") == {"segmentation.gap": "0.002"}
     with pytest.raises(ValueError, match="--variant 'x': expected NAME=VALUE"):
         parse_overrides(["x"], "--variant")
     with pytest.raises(ValueError, match="--param 'x' is not a planner parameter"):

@@ -163,6 +163,8 @@ def _raw(name: str) -> dict:
     (lambda d: d["objects"][0]["placements"][0].update({"support": "sofa"}), "objects[0].placements[0].support"),
     (lambda d: d.pop("objects"), "objects"),
     (lambda d: d["robots"]["panda"]["base_poses"][0].update({"xyz": [1, 2]}), "robots.panda.base_poses[0]"),
+    (lambda d: d.update({"segmentation": {"window": 3}}), "segmentation: unknown parameter(s) window"),
+    (lambda d: d.update({"segmentation": {"support_distance": 0}}), "segmentation.support_distance must be"),
 ])
 def test_invalid_task_names_the_field(mutate, field):
     data = copy.deepcopy(_raw("shelf_1"))
