@@ -5,30 +5,38 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
+from collections.abc import Callable
 
-# name -> (module, help). Each module has `add_arguments(parser)` and `run(args) -> int`; heavy
-# imports stay inside `run` so that `--help` is instant.
-SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "tasks": ("demo_planner_ros.commands.tasks", "list tasks, robots and stored robot base poses"),
-    "demo": ("demo_planner_ros.commands.demo", "run the main job on the bundled default task"),
-    "plan": ("demo_planner_ros.commands.plan", "plan a task from its demonstration"),
-    "validate": ("demo_planner_ros.commands.validate", "re-check a saved path"),
-    "view": ("demo_planner_ros.commands.view", "a saved path as a self-contained, animated 3-D HTML page"),
-    "synth": ("demo_planner_ros.commands.synth", "synthesize a demonstration bag for a task"),
-    "show-demo": ("demo_planner_ros.commands.show_demo", "draw a demonstration bag to a PNG"),
+from demo_planner_ros.commands import arguments as a
+
+# name -> (module, help, its arguments). Each module has `run(args) -> int` and imports what it needs
+# at its top; the arguments live in the light commands.arguments, so that building the parser
+# (every `--help`) imports no command: only the one that runs is imported.
+SUBCOMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None]]] = {
+    "tasks": ("demo_planner_ros.commands.tasks", "list tasks, robots and stored robot base poses",
+              a.add_tasks_arguments),
+    "demo": ("demo_planner_ros.commands.demo", "run the main job on the bundled default task", a.add_demo_arguments),
+    "plan": ("demo_planner_ros.commands.plan", "plan a task from its demonstration", a.add_plan_arguments),
+    "validate": ("demo_planner_ros.commands.validate", "re-check a saved path", a.add_validate_arguments),
+    "view": ("demo_planner_ros.commands.view", "a saved path as a self-contained, animated 3-D HTML page",
+             a.add_view_arguments),
+    "synth": ("demo_planner_ros.commands.synth", "synthesize a demonstration bag for a task", a.add_synth_arguments),
+    "show-demo": ("demo_planner_ros.commands.show_demo", "draw a demonstration bag to a PNG",
+                  a.add_show_demo_arguments),
     "import-gtamp": ("demo_planner_ros.commands.import_gtamp",
-                     "import a GuidedTAMPBenchmark recording as a task + bag"),
+                     "import a GuidedTAMPBenchmark recording as a task + bag", a.add_import_gtamp_arguments),
     "sample-poses": ("demo_planner_ros.commands.sample_poses",
-                     "sample robot base poses from which every placement is graspable"),
+                     "sample robot base poses from which every placement is graspable", a.add_sample_poses_arguments),
     "bench-collision": ("demo_planner_ros.commands.bench_collision",
-                        "collision-check and IK speed per robot on shelf_3"),
-    "bench-planner": ("demo_planner_ros.commands.bench_planner", "planner benchmark table"),
+                        "collision-check and IK speed per robot on shelf_3", a.add_bench_collision_arguments),
+    "bench-planner": ("demo_planner_ros.commands.bench_planner", "planner benchmark table",
+                      a.add_bench_planner_arguments),
     "bench-overhead": ("demo_planner_ros.commands.bench_overhead",
-                       "costs outside the search: robot at a new base pose, segmentation, planner service"),
-    "bench": ("demo_planner_ros.commands.bench", "benchmark sweep (ours vs HPP)"),
-    "report": ("demo_planner_ros.commands.report", "figures and tables of a sweep"),
+                       "costs outside the search: robot at a new base pose, segmentation, planner service",
+                       a.add_bench_overhead_arguments),
+    "bench": ("demo_planner_ros.commands.bench", "benchmark sweep (ours vs HPP)", a.add_bench_arguments),
+    "report": ("demo_planner_ros.commands.report", "figures and tables of a sweep", a.add_report_arguments),
 }
 
 
@@ -37,12 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="demo-planner",
         description="Plan robot manipulation tasks by following a human demonstration (core library CLI).")
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, (module, help_text) in SUBCOMMANDS.items():
-        if importlib.util.find_spec(module) is None:
-            continue
+    for name, (module, help_text, add_arguments) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module)
-        importlib.import_module(module).add_arguments(p)
+        add_arguments(p)
     return parser
 
 

@@ -9,39 +9,10 @@ import os
 import signal
 import sys
 
-
-def add_sweep_arguments(parser, *, tasks: str, robots: str, planners: str | None, poses: str, seeds: str,
-                        max_time: float, out: bool = True, params: bool = True) -> None:
-    """The sweep options shared by `bench`, `bench-planner` and `report --noise-sweep` (`parser` may be
-    an argument group; planners=None leaves out --planners, out/params=False --out/--param)."""
-    parser.add_argument("--tasks", default=tasks, help=f"comma list (default {tasks})")
-    parser.add_argument("--robots", default=robots, help=f"comma list (default {robots})")
-    if planners is not None:
-        parser.add_argument("--planners", default=planners, help=f"comma list (default {planners})")
-        parser.add_argument("--planner-seeds", action="append", default=[], metavar="PLANNER=SEEDS",
-                            help="the seeds one planner runs, within --seeds, e.g. keypoint=1-3 (repeatable; "
-                                 "default: every planner runs every seed)")
-        parser.add_argument("--variant", action="append", default=[], metavar="NAME:PARAM=VALUE[,...]",
-                            help="a named parameter set: --planners demo_guided,demo_guided@NAME runs both side "
-                                 "by side (repeatable)")
-    parser.add_argument("--poses", default=poses, help=f"robot base pose ids, e.g. 0-9 or 0,2,5 (default {poses})")
-    parser.add_argument("--seeds", default=seeds, help=f"seeds, e.g. 1-10 (default {seeds})")
-    parser.add_argument("--max-time", type=float, default=max_time,
-                        help=f"planning time limit per run in seconds (default {max_time:g})")
-    parser.add_argument("--grace", type=float, default=20.0,
-                        help="seconds past --max-time before a run's process is killed (default 20)")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="runs in parallel on this machine (default 1; parallel planners share the "
-                             "cores, which slows each run down)")
-    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                        help="run on a Dask distributed scheduler instead of locally")
-    if out:
-        parser.add_argument("--out", required=True, help="output folder (results.jsonl)")
-    parser.add_argument("--resume", action="store_true", help="skip runs already in OUT/results.jsonl")
-    if params:
-        parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                            help="planner parameter for every run, e.g. translation_noise=0.1 (repeatable)")
-    parser.add_argument("--dry-run", action="store_true", help="print the runs and notes, run nothing")
+from demo_planner_ros.benchmark.executors import make_executor
+from demo_planner_ros.benchmark.progress import ProgressBar
+from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep, summarize
+from demo_planner_ros.planning.api import parse_overrides
 
 
 @contextlib.contextmanager
@@ -58,17 +29,8 @@ def stop_on_sigterm():
         signal.signal(signal.SIGTERM, previous)
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_sweep_arguments(parser, tasks="shelf_1,shelf_2,shelf_3,tunnel,waiter", robots="panda,ur5,iiwa,kmr_iiwa",
-                        planners="demo_guided,keypoint,hpp", poses="0-9", seeds="1-10", max_time=180.0)
-
-
 def execute_sweep(config, args: argparse.Namespace, out: str, *, quiet_notes: bool = False):
     """Expand, print notes, run with a progress bar. Returns (SweepResult | None for a dry run, notes)."""
-    from demo_planner_ros.benchmark.executors import make_executor
-    from demo_planner_ros.benchmark.progress import ProgressBar
-    from demo_planner_ros.benchmark.runner import expand, run_sweep
-
     notes: list[str] = []
     specs = expand(config, notes)
     if not quiet_notes:
@@ -102,9 +64,6 @@ def execute_sweep(config, args: argparse.Namespace, out: str, *, quiet_notes: bo
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.benchmark.runner import SweepConfig, summarize
-    from demo_planner_ros.planning.api import parse_overrides
-
     config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
                                args.grace, parse_overrides(args.param), args.planner_seeds,
                                args.variant)

@@ -11,24 +11,15 @@ import argparse
 import json
 import time
 
+import numpy as np
+import pinocchio as pin
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="shelf_3")
-    parser.add_argument("--robots", default="panda,ur5,iiwa")
-    parser.add_argument("--robot-pose", type=int, default=0)
-    parser.add_argument("--configurations", type=int, default=4000, help="random configurations per robot")
-    parser.add_argument("--ik-targets", type=int, default=200, help="IK problems per robot")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", action="store_true")
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import load_task
 
 
 def bench_robot(task, robot: str, pose_id: int, n: int, n_ik: int, seed: int) -> dict:
-    import numpy as np
-    import pinocchio as pin
-
-    from demo_planner_ros.scene.ik import InverseKinematics
-    from demo_planner_ros.scene.scene import Scene
-
     scene = Scene(task, robot, pose_id)
     checker = scene.checker(0)
     rng = np.random.default_rng(seed)
@@ -80,8 +71,6 @@ def bench_robot(task, robot: str, pose_id: int, n: int, n_ik: int, seed: int) ->
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.scene.task import load_task
-
     task = load_task(args.task)
     rows = [bench_robot(task, r.strip(), args.robot_pose, args.configurations, args.ik_targets, args.seed)
             for r in args.robots.split(",") if r.strip()]

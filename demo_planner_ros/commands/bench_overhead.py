@@ -18,32 +18,30 @@ import json
 import os
 import statistics
 import tempfile
+import threading
 import time
 import uuid
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.logging import LoggingSeverity
+from rclpy.parameter import Parameter
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from demo_planner_ros.commands.arguments import number
-
-    count = number(1, integer=True)
-    parser.add_argument("--robots", default="panda,ur5,iiwa,kmr_iiwa")
-    parser.add_argument("--poses", type=count, default=50, help="random base poses per robot")
-    parser.add_argument("--tasks", default=None, help="tasks whose bag is segmented (default: every bundled "
-                        "task with a bag)")
-    parser.add_argument("--repeats", type=count, default=3, help="segmentations per bag (the best counts)")
-    parser.add_argument("--requests", type=count, default=5, help="planning requests to the service")
-    parser.add_argument("--no-service", action="store_true", help="skip the planner service")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", action="store_true")
+from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.planning.problem import build_problem
+from demo_planner_ros.ros.plan_client import PlanClient
+from demo_planner_ros.ros.planner_node import PlannerNode
+from demo_planner_ros.scene.robots import load_robot
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import TASKS_DIR, bundled_task_names, load_task
 
 
 def bench_robot_loads(robot: str, n: int, rng) -> dict:
-    import numpy as np
-    import pinocchio as pin
-
-    from demo_planner_ros.scene.robots import load_robot
-
     load_robot(robot)                                  # the URDF parse, cached; not counted
     seconds = []
     for _ in range(n):
@@ -56,11 +54,6 @@ def bench_robot_loads(robot: str, n: int, rng) -> dict:
 
 
 def bench_segmentation(task_name: str, repeats: int) -> dict:
-    from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
-    from demo_planner_ros.planning.problem import build_problem
-    from demo_planner_ros.scene.scene import Scene
-    from demo_planner_ros.scene.task import load_task
-
     task = load_task(task_name)
     if task.demonstration is None:
         raise ValueError(f"task {task.name} has no demonstration bag to segment")
@@ -80,10 +73,6 @@ def bench_segmentation(task_name: str, repeats: int) -> dict:
 def _unsolvable_task_file(folder: Path) -> Path:
     """The tunnel task without its intermediate placement: the box cannot cross in one pick, so a
     planner searches until cancelled (a long job to cancel)."""
-    import yaml
-
-    from demo_planner_ros.scene.task import TASKS_DIR
-
     data = yaml.safe_load((TASKS_DIR / "tunnel.yaml").read_text())
     obj = data["objects"][0]
     obj["placements"] = [obj["placements"][0], obj["placements"][2]]
@@ -96,18 +85,7 @@ def _unsolvable_task_file(folder: Path) -> Path:
 
 
 def bench_service(requests: int, seed: int) -> dict:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    import threading
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import MultiThreadedExecutor
-    from rclpy.logging import LoggingSeverity
-    from rclpy.parameter import Parameter
-
-    from demo_planner_ros.ros.plan_client import PlanClient
-    from demo_planner_ros.ros.planner_node import PlannerNode
-
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # read by rclpy.init
     suffix = uuid.uuid4().hex[:8]
     context = Context()
     rclpy.init(context=context)
@@ -165,10 +143,6 @@ def bench_service(requests: int, seed: int) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from demo_planner_ros.scene.task import bundled_task_names, load_task
-
     rng = np.random.default_rng(args.seed)
     robots = [r.strip() for r in args.robots.split(",") if r.strip()]
     if args.tasks:

@@ -9,23 +9,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from demo_planner_ros.commands.bench import add_sweep_arguments
-
-    add_sweep_arguments(parser, tasks="shelf_1,shelf_2,shelf_3,tunnel", robots="panda,ur5,iiwa",
-                        planners="demo_guided,keypoint", poses="0-4", seeds="1-5", max_time=180.0, out=False)
-    parser.add_argument("--out", default="results/bench_planner", help="output folder (default results/bench_planner)")
-    parser.add_argument("--table-only", action="store_true", help="print the table of OUT's records, run nothing")
+from demo_planner_ros.benchmark.records import read_results
+from demo_planner_ros.benchmark.report import planner_table
+from demo_planner_ros.benchmark.runner import SweepConfig
+from demo_planner_ros.commands.bench import execute_sweep
+from demo_planner_ros.planning.api import parse_overrides
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.benchmark.records import read_results
-    from demo_planner_ros.benchmark.report import planner_table
-    from demo_planner_ros.benchmark.runner import SweepConfig
-    from demo_planner_ros.commands.bench import execute_sweep
-    from demo_planner_ros.planning.api import parse_overrides
-
     interrupted = False
     if not args.table_only:
         config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,

@@ -20,21 +20,21 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_TASK = "shelf_1"
+import numpy as np
+import yaml
+
+from demo_planner_ros.commands.arguments import MAX_REPLAY_S
+from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.ros.conversions import duration_to_seconds, trajectory_positions
+from demo_planner_ros.ros.markers import COLORS, gripper_path, key_object_poses, scene_shapes
+from demo_planner_ros.ros.plan_client import PlanClient
+from demo_planner_ros.scene.object_models import convex_model
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import load_task
+
 FRAMES_TOPIC = "/demonstration/frames"
 NODE_NAME = "planner_node"
-MAX_REPLAY_S = 30.0   # a longer bag is replayed faster so that the demo stays short
 VIEW_WAIT_S = 30.0    # the node writes its page after answering (about 2 s for a shelf plan)
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default=DEFAULT_TASK, help=f"bundled task (default {DEFAULT_TASK})")
-    parser.add_argument("--output", default="results/demo", help="output folder (default results/demo)")
-    parser.add_argument("--rate", type=float, default=None,
-                        help=f"bag replay rate (default 1, faster if the bag lasts over {MAX_REPLAY_S:g} s)")
-    parser.add_argument("--max-time", type=float, default=60.0, help="planning time limit in seconds")
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
 
 
 def _ros_env(domain_id: int) -> dict[str, str]:
@@ -59,8 +59,6 @@ def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> tuple[int | None, flo
 
 def trajectory_data(result, task: str, robot: str, robot_pose_id: int) -> dict:
     """JSON/YAML form of the result's trajectory (times in seconds from the start)."""
-    from demo_planner_ros.ros.conversions import duration_to_seconds
-
     traj = result.trajectory
     return {
         "task": task, "robot": robot, "robot_pose_id": int(robot_pose_id),
@@ -82,12 +80,8 @@ def trajectory_data(result, task: str, robot: str, robot_pose_id: int) -> dict:
 def _shape_corners(shape):
     """World points whose 2-D hulls outline a shape: a convex model's vertices, else the (8, 3)
     corners of its bounding box (cylinders and prisms as their boxes)."""
-    import numpy as np
-
     s = shape.size
     if shape.kind == "convex":
-        from demo_planner_ros.scene.object_models import convex_model
-
         vertices = convex_model(shape.model).vertices
         return vertices @ shape.placement.rotation.T + shape.placement.translation
     half = {"box": lambda: np.array(s) / 2, "sphere": lambda: np.array([s[0]] * 3),
@@ -101,15 +95,13 @@ def _shape_corners(shape):
 
 def draw_plan(scene, positions, steps, path_png: Path, title: str) -> None:
     """Top (x-y) and side (y-z) views: scene boxes, gripper path, object at grasp and release."""
+    # Here, not at the top: the headless backend is chosen before pyplot loads, for this picture only.
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
     from matplotlib.patches import Polygon
     from scipy.spatial import ConvexHull
-
-    from demo_planner_ros.ros.markers import COLORS, gripper_path, key_object_poses, scene_shapes
 
     path = gripper_path(scene, positions)
     keys = key_object_poses(scene, positions, steps)
@@ -160,8 +152,6 @@ def draw_plan(scene, positions, steps, path_png: Path, title: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.scene.task import load_task
-
     t_start = time.monotonic()
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -197,13 +187,6 @@ def run(args: argparse.Namespace) -> int:
 def _run_with_node(args: argparse.Namespace, node: subprocess.Popen, log_path: Path, task, robot: str,
                    pose_id: int, bag: Path | None, planner: str, env: dict[str, str], out: Path,
                    t_start: float) -> int:
-    import yaml
-
-    from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
-    from demo_planner_ros.ros.conversions import duration_to_seconds, trajectory_positions
-    from demo_planner_ros.ros.plan_client import PlanClient
-    from demo_planner_ros.scene.scene import Scene
-
     with PlanClient(f"/{NODE_NAME}/plan", node_name=f"demo_client_{os.getpid()}") as client:
         deadline = time.monotonic() + 30.0
         while not client.wait_for_service(0.5):

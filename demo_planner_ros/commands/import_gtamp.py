@@ -7,31 +7,10 @@ import argparse
 import json
 import sys
 
-
-def _robot_poses(text: str) -> tuple[str, str]:
-    robot, sep, path = text.partition("=")
-    if not sep or not robot or not path:
-        raise argparse.ArgumentTypeError(f"expected ROBOT=POSES.pkl, got {text!r}")
-    return robot.strip(), path
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("demo", help="the benchmark's demonstration pickle, e.g. tasks/data/shelf_0.pkl")
-    parser.add_argument("--robot-poses", type=_robot_poses, action="append", default=[],
-                        metavar="ROBOT=POSES.pkl",
-                        help="robot (panda, ur5, kuka_iiwa, kmr_iiwa) and its base-pose pickle; repeatable")
-    parser.add_argument("--name", required=True, help="task name (also the file names)")
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--description", default=None, help="task description (default: from the file)")
-    parser.add_argument("--no-check", action="store_true", help="skip the start/goal collision check")
-    parser.add_argument("--strict", action="store_true",
-                        help="fail (exit 1) when a robot base pose's start or goal state collides")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+from demo_planner_ros.demonstration.gtamp import GtampImportError, import_gtamp
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.demonstration.gtamp import GtampImportError, import_gtamp
-
     files: dict[str, str] = {}
     for robot, path in args.robot_poses:
         if robot in files:

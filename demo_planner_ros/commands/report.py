@@ -8,25 +8,13 @@ of demonstration noise values of the thesis's section 5.1 for demo_guided, then 
 from __future__ import annotations
 
 import argparse
+import math
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from demo_planner_ros.commands.bench import add_sweep_arguments
-
-    parser.add_argument("dir", help="sweep folder holding results.jsonl (or a results.jsonl file)")
-    parser.add_argument("--out", dest="report_out", default=None,
-                        help="figures, report.md and report.html (default DIR/report)")
-    parser.add_argument("--no-views", action="store_true",
-                        help="no 3-D pages in report.html (they re-plan one solved run per cell)")
-    noise = parser.add_argument_group("noise sweep (runs demo_guided over a noise grid, records in DIR)")
-    noise.add_argument("--noise-sweep", action="store_true", help="run the noise grid first, then draw it")
-    noise.add_argument("--translations", default="0,0.05,0.1,0.2,0.4",
-                       help="translation noise values in m (default 0,0.05,0.1,0.2,0.4)")
-    noise.add_argument("--rotations-deg", default="0,1,5,10",
-                       help="rotation noise values in degrees (default 0,1,5,10)")
-    # The sweep options of `bench`, for the noise grid (planner fixed to demo_guided; output = DIR).
-    add_sweep_arguments(noise, tasks="shelf_1", robots="panda", planners=None, poses="0-4", seeds="1-5",
-                        max_time=60.0, out=False, params=False)
+from demo_planner_ros.benchmark.executors import make_executor
+from demo_planner_ros.benchmark.progress import ProgressBar
+from demo_planner_ros.benchmark.report import make_report
+from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep
+from demo_planner_ros.commands.bench import stop_on_sigterm
 
 
 def _floats(text: str) -> list[float]:
@@ -37,13 +25,6 @@ def _floats(text: str) -> list[float]:
 
 
 def run_noise_sweep(args: argparse.Namespace) -> None:
-    import math
-
-    from demo_planner_ros.benchmark.executors import make_executor
-    from demo_planner_ros.benchmark.progress import ProgressBar
-    from demo_planner_ros.benchmark.runner import SweepConfig, expand, run_sweep
-    from demo_planner_ros.commands.bench import stop_on_sigterm
-
     specs, notes = [], []
     translations, rotations = _floats(args.translations), _floats(args.rotations_deg)
     # Noise values outermost-inner: seeds stay outermost, so an interrupted grid is evenly sampled.
@@ -78,8 +59,6 @@ def run_noise_sweep(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.benchmark.report import make_report
-
     if args.noise_sweep:
         run_noise_sweep(args)
         if args.dry_run:

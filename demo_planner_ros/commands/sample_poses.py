@@ -6,30 +6,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="task name or YAML path")
-    parser.add_argument("--robot", required=True, action="append",
-                        help="robot name (repeatable)")
-    parser.add_argument("--count", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-candidates", type=int, default=400)
-    parser.add_argument("--write", action="store_true", help="store the poses in the task YAML")
-    parser.add_argument("--append", action="store_true",
-                        help="keep the stored poses and add --count new ones after them")
-    parser.add_argument("--attempts", type=int, default=15,
-                        help="IK attempts per handle and pick end before a pose is refused")
-    parser.add_argument("--check", action="store_true",
-                        help="check the task's stored base poses instead of drawing new ones")
-    parser.add_argument("--verbose", action="store_true")
+from demo_planner_ros.geometry import pose_to_dict
+from demo_planner_ros.planning.base_poses import check_base_pose, sample_base_poses
+from demo_planner_ros.scene.robots import robot_spec
+from demo_planner_ros.scene.task import load_task, save_task
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.geometry import pose_to_dict
-    from demo_planner_ros.planning.base_poses import sample_base_poses
-    from demo_planner_ros.scene.robots import robot_spec
-    from demo_planner_ros.scene.task import load_task, save_task
-
     task = load_task(args.task)
     if args.check:
         return _check_stored(task, args)
@@ -50,11 +35,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _check_stored(task, args: argparse.Namespace) -> int:
     """One line per stored pose; exit status 1 when any fails the check."""
-    import numpy as np
-
-    from demo_planner_ros.planning.base_poses import check_base_pose
-    from demo_planner_ros.scene.robots import robot_spec
-
     failed = 0
     for robot in args.robot:
         name = robot_spec(robot).name

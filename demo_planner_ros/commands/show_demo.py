@@ -4,18 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("bag", help="demonstration MCAP bag")
-    parser.add_argument("--out", required=True, help="PNG file to write")
-    parser.add_argument("--task", default=None, help="task name or YAML (default: the bag's metadata 'task')")
+from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.demonstration.plot import plot_demonstration
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, TaskError, load_task
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
-    from demo_planner_ros.demonstration.plot import plot_demonstration
-    from demo_planner_ros.scene.task import ROBOT_PLATFORM, TaskError, load_task
-
     contents = read_demonstration_bag(args.bag)
     for w in contents.warnings:
         print(f"warning: {w}")

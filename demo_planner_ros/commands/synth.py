@@ -3,29 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
+from dataclasses import replace
+from pathlib import Path
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the one random generator")
-    parser.add_argument("--out", required=True, help="MCAP bag to write, e.g. bags/shelf_1.mcap")
-    parser.add_argument("--translation-noise-mm", type=float, default=None,
-                        help="Gaussian position noise per axis per frame (default 5 mm)")
-    parser.add_argument("--rotation-noise-deg", type=float, default=None,
-                        help="Gaussian rotation noise per axis per frame (default 2 degrees)")
-    parser.add_argument("--outlier-rate", type=float, default=None, help="fraction of outlier poses (default 0.02)")
-    parser.add_argument("--no-noise", action="store_true", help="write the ground truth on both topics")
+from demo_planner_ros.demonstration.mcap_io import write_demonstration_bag
+from demo_planner_ros.demonstration.synthesis import SynthParams, synthesize_with_report
+from demo_planner_ros.scene.task import load_task
 
 
 def run(args: argparse.Namespace) -> int:
-    import math
-    from dataclasses import replace
-    from pathlib import Path
-
-    from demo_planner_ros.demonstration.mcap_io import write_demonstration_bag
-    from demo_planner_ros.demonstration.synthesis import SynthParams, synthesize_with_report
-    from demo_planner_ros.scene.task import load_task
-
     params = SynthParams()
     if args.translation_noise_mm is not None:
         params = replace(params, translation_sigma=args.translation_noise_mm / 1000.0)

@@ -5,14 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+from demo_planner_ros.scene.task import bundled_task_names, load_task
 
 
 def task_summaries() -> list[dict]:
-    from demo_planner_ros.scene.task import bundled_task_names, load_task
-
     out = []
     for name in bundled_task_names():
         task = load_task(name)

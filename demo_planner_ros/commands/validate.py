@@ -4,23 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from demo_planner_ros.commands.arguments import number
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("path_file", help="path JSON written by `demo-planner plan --save-path`")
-    parser.add_argument("--task", default=None, help="task YAML to check against (default: the path's task)")
-    parser.add_argument("--resolution", type=number(0.0, open_lo=True), default=None,
-                        help="rad per joint between checks, > 0 (default: the planner's own, "
-                             "validation.resolution of planning.api.PlannerConfig)")
+from demo_planner_ros.input_files import MAX_BAG_BYTES, check_regular_file
+from demo_planner_ros.planning.api import PlannerConfig
+from demo_planner_ros.planning.path import ManipulationPath
+from demo_planner_ros.planning.validation import validate_path
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.input_files import MAX_BAG_BYTES, check_regular_file
-    from demo_planner_ros.planning.api import PlannerConfig
-    from demo_planner_ros.planning.path import ManipulationPath
-    from demo_planner_ros.planning.validation import validate_path
-
     check_regular_file("path_file", args.path_file, MAX_BAG_BYTES)   # path files are of a bag's order
     # A NaN waypoint or a bad resolution is a ValueError from validation: one clear line, exit 2.
     # The planner's validation section, the one `plan` checks its paths with.

@@ -3,18 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import time
 
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("path_file", metavar="PATH.json", help="path saved by `plan --save-path`")
-    parser.add_argument("--out", required=True, help="HTML file to write")
-    parser.add_argument("--demonstration", default=None, metavar="BAG",
-                        help="also draw this bag's object trajectories and its grasp and release poses")
-    parser.add_argument("--task", default=None, help="task YAML to use instead of the one the path names")
-    parser.add_argument("--title", default=None, help="heading shown on the page")
-    parser.add_argument("--check", action="store_true",
-                        help="then open it in headless Chromium with the network blocked and print how long "
-                             "it took to draw at t=0 and t=end and which requests it tried")
+from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.visualization.browser import offline_browser
+from demo_planner_ros.visualization.plan_page import write_plan_page
 
 
 def describe(info) -> str:
@@ -24,12 +17,8 @@ def describe(info) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from demo_planner_ros.visualization.plan_page import write_plan_page
-
     demonstration = None
     if args.demonstration:
-        from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
-
         contents = read_demonstration_bag(args.demonstration)
         for w in contents.warnings:
             print(f"warning: {w}")
@@ -41,10 +30,6 @@ def run(args: argparse.Namespace) -> int:
 
 def check(page: str) -> int:
     """Open the page offline in headless Chromium; print a table; non-zero if it is not self-contained."""
-    import time
-
-    from demo_planner_ros.visualization.browser import offline_browser
-
     started = time.perf_counter()
     with offline_browser() as view:
         launched = time.perf_counter() - started
