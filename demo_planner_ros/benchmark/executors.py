@@ -26,6 +26,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Protocol
 
+from demo_planner_ros.benchmark.job import RESULT_PREFIX
 from demo_planner_ros.benchmark.records import STATUS_CRASHED, STATUS_TIMEOUT, RunSpec, failure_record
 
 JOB_MODULE = "demo_planner_ros.benchmark.job"
@@ -80,8 +81,6 @@ def _crash_message(returncode: int, stderr: str) -> str:
 def run_job(spec: RunSpec, python: str | None = None) -> dict[str, Any]:
     """Run one spec in a fresh process; always returns a record. Killed (whole process group) at
     spec.max_time + spec.grace seconds."""
-    from demo_planner_ros.benchmark.job import RESULT_PREFIX
-
     limit = spec.max_time + spec.grace
     start = time.perf_counter()
     proc = subprocess.Popen([python or sys.executable, "-m", JOB_MODULE], stdin=subprocess.PIPE,

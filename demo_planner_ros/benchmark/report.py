@@ -26,6 +26,7 @@ import numpy as np
 
 from demo_planner_ros.benchmark.records import read_results, split_variant
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, canonical_name, plan, planner_entry
+from demo_planner_ros.visualization.plan_page import write_plan_page
 
 PLANNER_ORDER = PLANNERS   # the registry's order
 PLANNER_COLORS = {"demo_guided": "#1f77b4", "keypoint": "#ff7f0e", "hpp": "#2ca02c"}
@@ -459,8 +460,6 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
     at most its recorded iterations: the planner is deterministic given the seed, so it solves again
     at that count or the cell gets no page (said on stdout). HPP cells get none (its paths are not
     ours to re-create). Returns cell -> file name in out_dir."""
-    from demo_planner_ros.visualization.plan_page import write_plan_page
-
     out: dict[tuple[str, str, str], str] = {}
     for cell, runs in group(records, ("task", "robot", "planner")).items():
         task, robot, planner = cell

@@ -18,10 +18,12 @@ import numpy as np
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
+from demo_planner_ros.demonstration.synthesis import platform_surface, surface_centre
 from demo_planner_ros.geometry import rotation_matrices, se3_of_xyzquat
 from demo_planner_ros.scene.furniture import make_furniture
 from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
 from demo_planner_ros.scene.types import FurniturePiece, Shape
 
@@ -102,9 +104,6 @@ def _keyframes(demo: Demonstration, truth: Demonstration | None) -> list[tuple[i
 
 def _platform_surface(task: Task | None):
     """The platform surface (link frame) a robot platform row stands for."""
-    from demo_planner_ros.demonstration.synthesis import platform_surface
-    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
-
     surface = platform_surface(task) if task is not None else None
     if surface is None:
         surface = next(robot_spec(n).platform_surface for n in ROBOT_NAMES
@@ -140,8 +139,6 @@ def plot_demonstration(demo: Demonstration, out: str | Path, task: Task | str | 
     surface = _platform_surface(task) if has_platform else None
     centre = None
     if surface is not None:
-        from demo_planner_ros.demonstration.synthesis import surface_centre
-
         centre = surface_centre(surface)
     shown = _display_positions(demo, centre)
     shown_truth = None if truth is None else _display_positions(truth, centre)

@@ -36,6 +36,8 @@ from demo_planner_ros.scene.placement import (
     snap_details,
     support_set,
 )
+from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+from demo_planner_ros.scene.task import ROBOT_PLATFORM
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 # A snapper maps (object id, rough world pose) to (snapped pose, support surface name), or None.
@@ -364,9 +366,6 @@ def _default_moving_supports(demo: Demonstration, object_types: Mapping[str, Obj
                              ) -> dict[str, ContactSurface]:
     """The robot platform row, if the demonstration has one and it is not an object: the surface of
     the (only) robot kind with a platform."""
-    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
-    from demo_planner_ros.scene.task import ROBOT_PLATFORM
-
     if ROBOT_PLATFORM not in demo.object_ids or ROBOT_PLATFORM in object_types:
         return {}
     for name in ROBOT_NAMES:

@@ -68,6 +68,7 @@ from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STAT
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
+from demo_planner_ros.visualization.plan_page import write_job_page
 
 NODE_NAME = "planner_node"
 STATUS_PERIOD_S = 1.0
@@ -707,8 +708,6 @@ class PlannerNode(Node):
         if result.success:
             self._publish_path_markers(job, result, stamp)
             if self._view_dir:
-                from demo_planner_ros.visualization.plan_page import write_job_page
-
                 page, why_not = write_job_page(job.outcome.path, self._view_dir, f"job_{job.id}")
                 if page is None:
                     self.get_logger().warning(f"job {job.id}: no 3-D page ({why_not})")

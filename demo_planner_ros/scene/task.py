@@ -25,7 +25,7 @@ A placement whose support is `robot_platform` (the KMR's top) gives its pose in 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ import yaml
 
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
+from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -135,8 +136,6 @@ class Task:
 
     def base_poses(self, robot: str) -> list[pin.SE3]:
         if robot not in self.robots:
-            from demo_planner_ros.scene.robots import ROBOT_NAMES
-
             known = "" if robot in ROBOT_NAMES else f"; known robots: {', '.join(ROBOT_NAMES)}"
             raise TaskError(f"task {self.name}: robot {robot!r} is not set up for this task "
                             f"(robots of this task: {', '.join(self.robots)}{known})")
@@ -225,9 +224,6 @@ def _pose(d: Any, where: str) -> pin.SE3:
 
 def task_from_dict(data: Any, source: Path | None = None) -> Task:
     """Validate a parsed task file; raises TaskError naming the first bad field."""
-    # Imported here: robots and furniture modules pull in pinocchio models, not needed to parse.
-    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
-
     if not isinstance(data, dict):
         raise TaskError("task file: expected a mapping at the top level")
     name = _require(data, "name", "", str)
@@ -330,8 +326,7 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
 
 def segmentation_params(overrides: dict[str, Any]):
     """SegmentationParams with a task's overrides (TaskError naming a bad one)."""
-    from dataclasses import fields
-
+    # Here, not at the top: demonstration.segmentation imports this module (ROBOT_PLATFORM).
     from demo_planner_ros.demonstration.segmentation import SegmentationParams
 
     known = {f.name for f in fields(SegmentationParams)}

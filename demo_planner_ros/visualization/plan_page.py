@@ -24,10 +24,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
 from demo_planner_ros.geometry import se3_from_xyzquat, slerp_xyzw
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.timing import TimingParams
 from demo_planner_ros.scene.objects import grasp_width
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import load_task
 from demo_planner_ros.visualization.meshes import TriangleMesh, robot_visuals, shape_mesh
 
 FINGER_MOTION_S = TimingParams().finger_motion_time   # the trajectory's own grasp/release time
@@ -256,8 +259,6 @@ def _animation(tracks: dict[str, np.ndarray], times: np.ndarray):
 
 def _demonstration(commands: _Commands, demo, scene) -> None:
     """Each object's demonstrated trajectory as a line, its poses at grasp and release as ghosts."""
-    from demo_planner_ros.demonstration.segmentation import SegmentationParams, debounce
-
     params = SegmentationParams()
     for i, oid in enumerate(demo.object_ids):
         poses = demo.poses[i]
@@ -308,9 +309,6 @@ def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
 
 def load_path_scene(path: ManipulationPath, task_path: str | None = None):
     """The Scene a saved path was planned in (its task, robot and stored base pose)."""
-    from demo_planner_ros.scene.scene import Scene
-    from demo_planner_ros.scene.task import load_task
-
     task = load_task(task_path or path.task)
     scene = Scene(task, path.robot, int(path.robot_pose_id))
     missing = [o for o in path.object_ids if o not in scene.object_types]

@@ -27,8 +27,13 @@ from demo_planner_ros.demonstration.gtamp.robots import (
 from demo_planner_ros.demonstration.gtamp.scene_items import PlacementInfo, furniture, object_types, placed_match
 from demo_planner_ros.demonstration.gtamp.subgoals import SUBGOAL_PRECISION, grasp_runs, subgoal_breaks
 from demo_planner_ros.demonstration.gtamp.waiter import platform_placements, tray_calibration
+from demo_planner_ros.demonstration.mcap_io import write_demonstration_bag
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.geometry import PoseError, se3_from_matrix, xyzquat_from_se3
+from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.robots import robot_spec
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, ObjectSpec, Placement, Task, load_task, save_task
 from demo_planner_ros.scene.types import ContactSurface
 
 
@@ -61,8 +66,6 @@ def demonstration_of(recording: GtampRecording, names: list[str], task_name: str
     """The raw frames as a Demonstration. With `platform_in_tray`, the first TRAY row becomes the
     `robot_platform` pseudo-object (tray pose * platform_in_tray, the platform link's pose), so
     segmentation sees the objects ride on it."""
-    from demo_planner_ros.scene.task import ROBOT_PLATFORM
-
     tray = recording.tray_rows[:1] if platform_in_tray is not None else []
     rows = recording.object_rows + tray
     ids = names + [ROBOT_PLATFORM] * len(tray)
@@ -89,10 +92,6 @@ def demonstration_of(recording: GtampRecording, names: list[str], task_name: str
 def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pin.SE3]], name: str,
                      description: str | None = None) -> ImportResult:
     """Task + Demonstration of a recording; `robots` maps robot names (benchmark or ours) to base poses."""
-    from demo_planner_ros.scene.objects import object_type
-    from demo_planner_ros.scene.robots import robot_spec
-    from demo_planner_ros.scene.task import ROBOT_PLATFORM, ObjectSpec, Placement, Task
-
     src = recording.source
     if not robots:
         raise GtampImportError("at least one robot with base poses is needed (--robot-poses ROBOT=POSES.pkl)")
@@ -228,8 +227,6 @@ def import_recording(recording: GtampRecording, robots: Mapping[str, Sequence[pi
 
 def check_start_goal(task: Any) -> list[PoseCheck]:
     """Collisions of the start and the goal state (robot at its start q) for every robot base pose."""
-    from demo_planner_ros.scene.scene import Scene
-
     out = []
     for robot, poses in task.robots.items():
         for pose_id in range(len(poses)):
@@ -249,9 +246,6 @@ def import_gtamp(demo_path: str | Path, robot_pose_files: Mapping[str, str | Pat
     The YAML is read back with `load_task` (the returned task is the loaded one) and, with `check`,
     every robot base pose's start and goal state is collision-checked (`pose_checks`; colliding
     ones also become warnings: pose ids stay aligned with the benchmark's, so none is dropped)."""
-    from demo_planner_ros.demonstration.mcap_io import write_demonstration_bag
-    from demo_planner_ros.scene.task import load_task, save_task
-
     if not name or "/" in name or name in (".", ".."):
         raise GtampImportError(f"bad task name {name!r} (used as the file name)")
     recording = read_recording(demo_path)

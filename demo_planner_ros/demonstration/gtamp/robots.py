@@ -13,6 +13,7 @@ import pinocchio as pin
 from demo_planner_ros.demonstration.gtamp.errors import GtampImportError
 from demo_planner_ros.demonstration.gtamp.recording import load_pickle
 from demo_planner_ros.geometry import PoseError, se3_from_matrix
+from demo_planner_ros.scene.robots import ROBOT_NAMES, load_robot, robot_spec
 from demo_planner_ros.scene.types import ContactSurface
 
 # Robot names of the benchmark's pose files -> ours.
@@ -60,8 +61,6 @@ def robot_name(benchmark_name: str) -> str:
 
 def benchmark_start_q(robot: str) -> list[float]:
     """The benchmark's initial q of `robot`, checked against our robot spec."""
-    from demo_planner_ros.scene.robots import robot_spec
-
     name = robot_name(robot)
     q = np.array(BENCHMARK_INITIAL_Q[name], dtype=float)
     ours = np.asarray(robot_spec(name).start_q, dtype=float)
@@ -73,8 +72,6 @@ def benchmark_start_q(robot: str) -> list[float]:
 
 def platform_link_pose(robots: Mapping[str, Sequence[pin.SE3]]) -> pin.SE3 | None:
     """World pose of the robot platform link at the robot's start q (first robot that has one)."""
-    from demo_planner_ros.scene.robots import load_robot, robot_spec
-
     for name, poses in robots.items():
         spec = robot_spec(name)
         if spec.platform_link is None or not poses:
@@ -88,7 +85,5 @@ def platform_link_pose(robots: Mapping[str, Sequence[pin.SE3]]) -> pin.SE3 | Non
 
 def platform_surface() -> ContactSurface:
     """The platform surface (in its link frame) of the robot kind that has one."""
-    from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
-
     return next(robot_spec(r).platform_surface for r in ROBOT_NAMES
                 if robot_spec(r).platform_surface is not None)

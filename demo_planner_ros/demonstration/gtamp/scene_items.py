@@ -14,6 +14,10 @@ import pinocchio as pin
 from demo_planner_ros.demonstration.gtamp.errors import GtampImportError
 from demo_planner_ros.demonstration.gtamp.recording import GtampRecording
 from demo_planner_ros.geometry import se3_from_matrix
+from demo_planner_ros.scene.furniture import make_furniture
+from demo_planner_ros.scene.objects import object_type
+from demo_planner_ros.scene.placement import find_supports
+from demo_planner_ros.scene.task import FurnitureSpec
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 SUPPORTED_FURNITURE = ("table", "shelf", "tunnel")
@@ -39,8 +43,6 @@ def unique_names(bases: Sequence[str]) -> list[str]:
 
 def object_types(recording: GtampRecording) -> list[tuple[str, str]]:
     """(our id, our type id) per non-tray row, in row order."""
-    from demo_planner_ros.scene.objects import object_type
-
     types, bases, bad = [], [], []
     for i in recording.object_rows:
         raw = recording.object_ids[i]
@@ -80,9 +82,6 @@ def _plain(value: Any) -> Any:
 
 def furniture(recording: GtampRecording):
     """FurnitureSpec list (ids of ours) and the built pieces."""
-    from demo_planner_ros.scene.furniture import make_furniture
-    from demo_planner_ros.scene.task import FurnitureSpec
-
     kinds = [f.strip().lower() for f in recording.furniture_ids]
     bad = [f"{f!r} (item {i})" for i, (f, k) in enumerate(zip(recording.furniture_ids, kinds))
            if k not in SUPPORTED_FURNITURE]
@@ -116,8 +115,6 @@ class PlacementInfo:
 
 def placed_match(obj: ObjectType, pose: pin.SE3, supports: Mapping[str, Sequence[ContactSurface]]):
     """(the first support match that passes the benchmark's placement test or None, the best match)."""
-    from demo_planner_ros.scene.placement import find_supports
-
     matches = find_supports(obj, pose, supports) if supports else []
     placed = next((m for m in matches if m.placed), None)
     return placed, (matches[0] if matches else None)

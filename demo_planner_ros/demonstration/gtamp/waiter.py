@@ -15,6 +15,9 @@ from demo_planner_ros.demonstration.gtamp.robots import platform_surface
 from demo_planner_ros.demonstration.gtamp.scene_items import PlacementInfo, placed_match
 from demo_planner_ros.demonstration.gtamp.subgoals import GraspRun
 from demo_planner_ros.demonstration.model import Demonstration
+from demo_planner_ros.demonstration.segmentation import DemonstrationError, segment
+from demo_planner_ros.scene.placement import DEFAULT_GAP
+from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, segmentation_params
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
 
 if TYPE_CHECKING:
@@ -32,8 +35,6 @@ def tray_calibration(recording: GtampRecording, runs: Sequence[GraspRun], types:
     grasp, settle frames left out) are centred on the platform surface (the centre of their bounding
     box on the surface's centre), with their lowest contact point DEFAULT_GAP above it (median over
     those frames). None when no object rests between two of its grasps (nothing rides on it)."""
-    from demo_planner_ros.scene.placement import DEFAULT_GAP
-
     surface = platform_surface()
     polygon = np.concatenate(surface.polygons)
     centre, top = polygon.mean(axis=0), float(polygon[:, 2].max())
@@ -75,9 +76,6 @@ def platform_placements(recording: GtampRecording, demo: Demonstration, names: l
     to the TRAY row (the platform) when it rides on it, robust-averaged and snapped onto the
     platform surface (or onto a furniture surface, when it rests there) by the segmentation.
     Returns (object, grasp index) -> (placement, info)."""
-    from demo_planner_ros.demonstration.segmentation import DemonstrationError, segment
-    from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, segmentation_params
-
     supports = [ContactSurface(f"{sid}/{s.name}", s.polygons)
                 for sid, surfaces in furniture_supports.items() for s in surfaces]
     try:
