@@ -14,8 +14,10 @@ robot base pose for each planner (the thesis's figures 5.2-5.7); a heat map for 
 
 from __future__ import annotations
 
+import html
 import json
 import math
+import re
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -83,8 +85,6 @@ def failure_class(record: dict[str, Any]) -> str:
     """What an unsolved run ran into, as a class shared by runs that failed alike: its status when
     the run did not answer (timeout, crashed), else its message with numbers and bracketed notes
     replaced, e.g. "time limit (N s) reached"."""
-    import re
-
     if record.get("status", "ok") != "ok":
         return f"run {record['status']}"
     message = re.sub(r"\[[^\]]*\]", "", str(record.get("message", "")))
@@ -488,8 +488,6 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
 
 
 def _html_table(header: list[str], rows: list[list[str]]) -> str:
-    import html
-
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
@@ -498,8 +496,6 @@ def _html_table(header: list[str], rows: list[list[str]]) -> str:
 def html_report(records: list[dict[str, Any]], figures: list[str], views: dict[tuple[str, str, str], str],
                 title: str = "Benchmark report") -> str:
     """report.md's tables and figures as one HTML page, with a 3-D page link per cell."""
-    import html
-
     stats = cells(records)
     rows = []
     for cell, s in stats.items():

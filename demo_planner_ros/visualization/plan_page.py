@@ -18,6 +18,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,8 +132,6 @@ def _held_handles(path: ManipulationPath) -> list[str]:
 def _import_meshcat() -> None:
     """Import meshcat once without its import-time DeprecationWarning (its zmq server module, unused
     here, imports a pyzmq API deprecated since pyzmq 17)."""
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat  # noqa: F401

@@ -7,6 +7,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+import yaml
+
 from demo_planner_ros.demonstration.mcap_io import layout as bag_layout
 from demo_planner_ros.demonstration.mcap_io.frames import demonstration_to_frames, frame_to_message, seconds_to_ns
 from demo_planner_ros.demonstration.mcap_io.schema import full_message_definition
@@ -67,8 +69,6 @@ def write_demonstration_bag(path: str | os.PathLike, demo: Demonstration,
 def _rosbag2_metadata(timeline: list[tuple], meta: Mapping[str, str]) -> dict[str, str]:
     """The "rosbag2" record rosbag2_storage_mcap writes: a BagMetadata YAML (it reads back
     custom_data and ros_distro from it) and ROS_DISTRO."""
-    import yaml
-
     counts: dict[str, int] = {}
     for _, _, _, topic, _ in timeline:
         counts[topic] = counts.get(topic, 0) + 1

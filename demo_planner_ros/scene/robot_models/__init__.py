@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pinocchio as pin
+
 MODELS_DIR = Path(__file__).resolve().parent
 
 
@@ -12,8 +14,6 @@ def example_robot_data_share() -> Path:
 
     It is the package directory that resolves `package://example-robot-data/...` mesh URIs.
     """
-    import pinocchio as pin
-
     # pinocchio lives in <prefix>/lib/python3.X/site-packages/pinocchio; the wheel data in <prefix>/share.
     candidates = [Path(pin.__file__).resolve().parents[4] / "share"]
     candidates += [Path(p) / "cmeel.prefix" / "share" for p in __import__("sys").path if p]
