@@ -26,8 +26,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any, Protocol
 
-from demo_planner_ros.benchmark.job import RESULT_PREFIX
-from demo_planner_ros.benchmark.records import STATUS_CRASHED, STATUS_TIMEOUT, RunSpec, failure_record
+from demo_planner_ros.benchmark.records import RESULT_PREFIX, STATUS_CRASHED, STATUS_TIMEOUT, RunSpec, failure_record
 
 JOB_MODULE = "demo_planner_ros.benchmark.job"
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])

@@ -17,10 +17,16 @@ import sys
 import time
 from typing import Any
 
-from demo_planner_ros.benchmark.records import STATUS_ERROR, RunSpec, failure_record, make_record, split_variant
+from demo_planner_ros.benchmark.records import (
+    RESULT_PREFIX,
+    STATUS_ERROR,
+    RunSpec,
+    failure_record,
+    make_record,
+    split_variant,
+)
 from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, plan
 
-RESULT_PREFIX = "RESULT "
 TEST_HOOKS_ENV = "DEMO_PLANNER_BENCH_TEST_HOOKS"
 TEST_PLANNERS = ("_hang", "_crash")
 

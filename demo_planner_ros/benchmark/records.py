@@ -22,6 +22,8 @@ RECORD_KEYS = ("task", "robot", "robot_pose_id", "seed", "planner", "success", "
 STATUS_OK, STATUS_ERROR, STATUS_TIMEOUT, STATUS_CRASHED = "ok", "error", "timeout", "crashed"
 
 RESULTS_FILE = "results.jsonl"
+# A job process prints its record on one stdout line after this (benchmark.job -> executors.run_job).
+RESULT_PREFIX = "RESULT "
 
 
 @dataclass(frozen=True)

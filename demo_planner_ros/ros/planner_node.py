@@ -68,7 +68,6 @@ from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STAT
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
-from demo_planner_ros.visualization.plan_page import write_job_page
 
 NODE_NAME = "planner_node"
 STATUS_PERIOD_S = 1.0
@@ -708,6 +707,10 @@ class PlannerNode(Node):
         if result.success:
             self._publish_path_markers(job, result, stamp)
             if self._view_dir:
+                # Here, not at the top: the page's mesh tools (scipy.spatial, ...) add 0.25 s to the
+                # node's 1.0 s import (python -X importtime), and only a node with view_dir uses them.
+                from demo_planner_ros.visualization.plan_page import write_job_page
+
                 page, why_not = write_job_page(job.outcome.path, self._view_dir, f"job_{job.id}")
                 if page is None:
                     self.get_logger().warning(f"job {job.id}: no 3-D page ({why_not})")
