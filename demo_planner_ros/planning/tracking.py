@@ -11,16 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.scene.collision import StateValidityChecker
 from demo_planner_ros.scene.ik import InverseKinematics
-
-if TYPE_CHECKING:
-    from demo_planner_ros.planning.graph import ConstraintGraph
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,6 @@ platform link sits in the tray's frame, and the placements between grasps taken 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -19,9 +18,6 @@ from demo_planner_ros.demonstration.segmentation import DemonstrationError, segm
 from demo_planner_ros.scene.placement import DEFAULT_GAP
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, segmentation_params
 from demo_planner_ros.scene.types import ContactSurface, ObjectType
-
-if TYPE_CHECKING:
-    from demo_planner_ros.scene.task import Placement
 
 
 def tray_calibration(recording: GtampRecording, runs: Sequence[GraspRun], types: Sequence[ObjectType],

@@ -18,7 +18,7 @@ from demo_planner_ros.scene.robots import load_robot, robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task
 from demo_planner_ros.scene.types import ContactSurface, ObjectType, Shape
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:   # for annotations only: synthesis.check imports this module
     from demo_planner_ros.demonstration.synthesis.check import PathCheck, PathChecker
 
 PLATFORM_ID = ROBOT_PLATFORM  # demonstration row of the moving robot platform (the tray)
