@@ -707,6 +707,8 @@ class PlannerNode(Node):
         if result.success:
             self._publish_path_markers(job, result, stamp)
             if self._view_dir:
+                # Here, not at the top: the page's mesh tools (scipy.spatial, ...) add 0.25 s to the
+                # node's 1.0 s import (python -X importtime), and only a node with view_dir uses them.
                 from demo_planner_ros.visualization.plan_page import write_job_page
 
                 page, why_not = write_job_page(job.outcome.path, self._view_dir, f"job_{job.id}")
