@@ -28,6 +28,16 @@ class TransitionParams:
     # the first, and a lower lift still clears the support.
     lift_heights: tuple[float, ...] = (0.03, 0.01, 0.005)
     approach_margin: float = 0.0       # m added to the handle clearance
+    # Shares of that approach distance tried in order for the pre-grasp (and post-release retreat):
+    # at the edge of the arm's reach the full distance may have no IK while a shorter one does
+    # (gtamp_shelf_1, Panda pose 8: the mustard bottle's release through handleXpy had contact IK
+    # in 39 of 40 tries and a pre-grasp at 8 cm in none). The benchmark's checker asks for no
+    # pre-grasp distance; a shorter one only makes the retreat shorter.
+    approach_shares: tuple[float, ...] = (1.0,)
+
+    def __post_init__(self) -> None:
+        if not self.approach_shares or not all(0.0 < share <= 1.0 for share in self.approach_shares):
+            raise ValueError(f"transitions.approach_shares must be shares in (0, 1], got {self.approach_shares}")
     ik_restarts: int = 4
 
 
@@ -102,16 +112,13 @@ class TransitionSampler:
                 seed_q[base] = rng.uniform(scene.robot.lower[base], scene.robot.upper[base])
             frozen = scene.base_q_indices
         contact = self.contact_pose(transition, seed_q)
-        pregrasp = contact * pin.SE3(np.eye(3), np.array([-(handle.clearance + p.approach_margin), 0.0, 0.0]))
-
         q_contact = self.ik.solve(contact, rng, seed_q=seed_q, restarts=p.ik_restarts,
                                   accept=lambda q: in_placement.is_valid(q) and in_grasp.is_valid(q),
                                   frozen=frozen, branch_of=branch_of)
         if q_contact is None:
             return None
-        q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,
-                              frozen=frozen)
-        if q_pre is None or not in_placement.segment_valid(q_pre, q_contact, self.resolution):
+        q_pre = self._pregrasp(contact, handle.clearance + p.approach_margin, q_contact, in_placement, rng, frozen)
+        if q_pre is None:
             return None
         q_lift = self._lift(contact, q_contact, in_grasp, rng, frozen)
         if q_lift is None:
@@ -120,6 +127,17 @@ class TransitionSampler:
         record[0] += 1
         return TransitionSample(transition, ((q_pre, placement_state), (q_contact, placement_state),
                                              (q_contact, grasp_state), (q_lift, grasp_state)))
+
+    def _pregrasp(self, contact: pin.SE3, distance: float, q_contact: np.ndarray, in_placement,
+                  rng: np.random.Generator, frozen: np.ndarray | None) -> np.ndarray | None:
+        """The backed-off configuration of the first approach share that is reachable and free."""
+        for share in self.params.approach_shares:
+            pregrasp = contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0]))
+            q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,
+                                  frozen=frozen)
+            if q_pre is not None and in_placement.segment_valid(q_pre, q_contact, self.resolution):
+                return q_pre
+        return None
 
     def _lift(self, contact: pin.SE3, q_contact: np.ndarray, in_grasp, rng: np.random.Generator,
               frozen: np.ndarray | None) -> np.ndarray | None:

@@ -328,3 +328,29 @@ def test_uniform_samples_keep_the_start_branch_when_asked_and_change_nothing_on_
         assert np.all(q >= Scene(load_task("shelf_1"), "iiwa", 0).robot.lower - 1e-12)
     # The Panda has no branch joints: the samples are the same with and without the option.
     assert np.array_equal(samples("panda", 1.0)[0], samples("panda", 0.0)[0])
+
+
+def test_a_shorter_retreat_releases_where_the_full_approach_distance_is_out_of_reach():
+    """gtamp_shelf_1 from the benchmark's Panda pose 8: the mustard bottle's release through
+    handleXpy has contact IK but no pre-grasp at the handle's 8 cm; at half of it there is one."""
+    from demo_planner_ros.planning.transitions import TransitionParams, TransitionSampler
+
+    scene = Scene(load_task("gtamp_shelf_1"), "panda", 8)
+    graph = ConstraintGraph(scene, list(scene.task.sequence))
+    release = next(t for t in graph.transitions if t.step == 0 and t.kind == "release"
+                   and t.grasp.grasp.object_id == "mustard_bottle" and t.grasp.grasp.handle.name == "handleXpy")
+
+    def samples(shares):
+        sampler = TransitionSampler(graph, InverseKinematics(scene.robot), TransitionParams(approach_shares=shares),
+                                    resolution=RrtParams().resolution)
+        rng = np.random.default_rng(0)
+        return [s for s in (sampler.sample(release, rng) for _ in range(10)) if s is not None]
+
+    assert samples((1.0,)) == []
+    shortened = samples((1.0, 0.5, 0.25))
+    assert shortened
+    gripper = InverseKinematics(scene.robot).gripper_pose
+    for sample in shortened:
+        (q_pre, _), (q_contact, _) = sample.waypoints[:2]
+        backed_off = np.linalg.norm(gripper(q_pre).translation - gripper(q_contact).translation)
+        assert 0.01 < backed_off < 0.045          # half or a quarter of the 8 cm approach
