@@ -60,6 +60,18 @@ def parse_int_set(text: str | Iterable[int]) -> list[int]:
     return sorted(out)
 
 
+def _variant_items(values: str) -> list[str]:
+    """"a=1,b=0.5,0.25" -> ["a=1", "b=0.5,0.25"]: a chunk without "=" continues the previous value
+    (a list setting such as transitions.lift_heights)."""
+    items: list[str] = []
+    for chunk in values.split(","):
+        if "=" in chunk or not items:
+            items.append(chunk)
+        else:
+            items[-1] += "," + chunk
+    return [item for item in items if item.strip()]
+
+
 @dataclass
 class SweepConfig:
     tasks: list[str] = field(default_factory=lambda: list(DEFAULT_TASKS))
@@ -86,7 +98,7 @@ class SweepConfig:
             if not sep or not name.strip() or VARIANT_SEPARATOR in name:
                 raise ValueError(f"--variant: expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. "
                                  f"linked:seed_noise=0.1), got {text!r}")
-            named[name.strip()] = parse_overrides([v for v in values.split(",") if v.strip()], "--variant")
+            named[name.strip()] = parse_overrides(_variant_items(values), "--variant")
         limits = {}
         for text in planner_seeds:
             planner, sep, ids = text.partition("=")

@@ -126,5 +126,9 @@ def test_a_variant_runs_its_planner_with_its_parameters_beside_the_plain_one():
     assert specs[0].key != specs[1].key                  # --resume tells them apart
     with pytest.raises(ValueError, match="no --variant named 'fine'"):
         expand(SweepConfig.parse("shelf_1", "panda", "keypoint@fine", "0", "1", 5.0))
+    # A list setting's commas stay in its value.
+    listed = SweepConfig.parse("shelf_1", "panda", "keypoint@short", "0", "1", 5.0,
+                               variants=["short:transitions.approach_shares=1,0.5,0.25,extend_step=0.3"])
+    assert listed.variants["short"] == {"transitions.approach_shares": "1,0.5,0.25", "extend_step": "0.3"}
     with pytest.raises(ValueError, match="expected NAME:PARAM=VALUE"):
         SweepConfig.parse("shelf_1", "panda", "keypoint", "0", "1", 5.0, variants=["resolution=0.02"])
