@@ -128,7 +128,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **dict.fromkeys(("sampling.translation_sigma", "search.single_tree_state_weight", "search.seed_noise",
                      "shortcut.attempts"), _NON_NEGATIVE),
     **dict.fromkeys(("search.extend_step", "search.resolution", "timing.sample_period"), _POSITIVE),
-    "sampling.rotation_sigma": (0.0, math.pi, False),
+    **dict.fromkeys(("sampling.rotation_sigma", "sampling.retry_rotation_sigma"), (0.0, math.pi, False)),
     "reachability.attempts": (1, math.inf, False),
 }
 CHOICES: dict[str, tuple[str, ...]] = {

@@ -64,6 +64,11 @@ class GuidedSamplingParams:
     follow_distance: float = 0.12            # m of demonstrated object travel
     follow_translation_sigma: float = 0.005  # m
     follow_rotation_sigma: float = float(np.deg2rad(1.0))
+    # rad; when IK finds no grasp at a guided target, one more try at the same position with the
+    # object's rotation perturbed this much, before the uniform fallback (0: off). Where no grasp can
+    # hold the object as the demonstration did (the iiwa at the shelf's entrance, tools/carry_reach.py)
+    # a turned object often can.
+    retry_rotation_sigma: float = 0.0
 
 
 class DemonstrationGuidedSampler:
@@ -115,9 +120,10 @@ class DemonstrationGuidedSampler:
         if state.is_grasp:
             object_pose = self.target_object_pose(state, rng)
             if object_pose is not None:
-                target = object_pose * state.grasp.handle.placement
-                seed = seed_for(state, target) if seed_for is not None else None
-                q = self.ik.solve(target, rng, seed_q=seed, restarts=0 if seed is not None else 1)
+                q = self._grasp_at(state, object_pose, rng, seed_for)
+                if q is None and self.params.retry_rotation_sigma:
+                    turned = perturb_pose(object_pose, rng, 0.0, self.params.retry_rotation_sigma)
+                    q = self._grasp_at(state, turned, rng, seed_for)
                 if q is not None:
                     self.guided += 1
                     for index, value in self.uniform.fixed.items():
@@ -125,3 +131,9 @@ class DemonstrationGuidedSampler:
                     return q
             self.fallbacks += 1
         return self.uniform.sample(state, rng)
+
+    def _grasp_at(self, state: State, object_pose: pin.SE3, rng: np.random.Generator,
+                  seed_for: SeedFor | None) -> np.ndarray | None:
+        target = object_pose * state.grasp.handle.placement
+        seed = seed_for(state, target) if seed_for is not None else None
+        return self.ik.solve(target, rng, seed_q=seed, restarts=0 if seed is not None else 1)
