@@ -354,3 +354,31 @@ def test_a_shorter_retreat_releases_where_the_full_approach_distance_is_out_of_r
         (q_pre, _), (q_contact, _) = sample.waypoints[:2]
         backed_off = np.linalg.norm(gripper(q_pre).translation - gripper(q_contact).translation)
         assert 0.01 < backed_off < 0.045          # half or a quarter of the 8 cm approach
+
+
+def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_fallback():
+    """shelf_2, iiwa pose 0: at the shelf's entrance (the cracker box 0.5 m along its carry) no grasp
+    through handleYmx holds the box as demonstrated (tools/carry_reach.py); turned, some do."""
+    scene = Scene(load_task("shelf_2"), "iiwa", 0)
+    problem = build_problem(scene, load_demonstration(None, scene))
+    graph = ConstraintGraph(scene, problem.picks)
+    state = next(s for s in graph.grasps[0] if s.grasp.handle.name == "handleYmx")
+    entrance = problem.in_hand_poses[0][56:57]
+    robot = scene.robot
+    uniform = UniformSampler(robot.lower, robot.upper, {i: 0.04 for i in robot.finger_q_indices})
+
+    def sampler(retry: float) -> DemonstrationGuidedSampler:
+        params = GuidedSamplingParams(translation_sigma=0.0, rotation_sigma=0.0, retry_rotation_sigma=retry)
+        return DemonstrationGuidedSampler(uniform, InverseKinematics(robot), [entrance], params)
+
+    plain, turned = sampler(0.0), sampler(0.7)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        plain.sample(state, rng)
+    assert plain.guided == 0
+    held = [scene.held_object_pose(turned.sample(state, rng), state.grasp.handle) for _ in range(30)]
+    assert turned.guided >= 3
+    demonstrated = se3_from_xyzquat(entrance[0])
+    at_entrance = [p for p in held if np.linalg.norm(p.translation - demonstrated.translation) < 0.01]
+    assert len(at_entrance) >= turned.guided            # the guided ones hold the box where it was shown
+    assert all(np.linalg.norm(pin.log3(demonstrated.rotation.T @ p.rotation)) > 0.05 for p in at_entrance)
