@@ -2,8 +2,8 @@
 
 `UniformSampler`: joint limits, fingers open (the `keypoint` planner and every placement state).
 `DemonstrationGuidedSampler`: in a grasp state, inverse kinematics of the gripper onto the handle of
-the object at a demonstrated in-hand pose perturbed by Gaussian noise on SE(3); uniform when that IK
-fails (the thesis's extension).
+the object at a demonstrated in-hand pose perturbed by Gaussian noise on SE(3) (the thesis's extension);
+when that IK fails, once more with the object turned (`retry_rotation_sigma`), then uniform.
 """
 
 from __future__ import annotations
