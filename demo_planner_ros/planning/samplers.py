@@ -67,8 +67,10 @@ class GuidedSamplingParams:
     # rad; when IK finds no grasp at a guided target, one more try at the same position with the
     # object's rotation perturbed this much, before the uniform fallback (0: off). Where no grasp can
     # hold the object as the demonstration did (the iiwa at the shelf's entrance, tools/carry_reach.py)
-    # a turned object often can.
-    retry_rotation_sigma: float = 0.0
+    # a turned object often can. iiwa shelf_2 / shelf_3, 25 runs each side by side: median iterations
+    # 0.63x / 0.46x with 0.7, 0.56x / 1.08x with 0.35; Panda and UR5 shelf_2 / shelf_3 0.81-0.92x,
+    # median time 0.89-1.11x (docs/results/bench_13_retry).
+    retry_rotation_sigma: float = 0.7
 
 
 class DemonstrationGuidedSampler:

@@ -32,13 +32,16 @@ class TransitionParams:
     # at the edge of the arm's reach the full distance may have no IK while a shorter one does
     # (gtamp_shelf_1, Panda pose 8: the mustard bottle's release through handleXpy had contact IK
     # in 39 of 40 tries and a pre-grasp at 8 cm in none). The benchmark's checker asks for no
-    # pre-grasp distance; a shorter one only makes the retreat shorter.
+    # pre-grasp distance; a shorter one only makes the retreat shorter. With (1, 0.5, 0.25) that pose
+    # and UR5 pose 6 solve (gtamp_shelf_1 demo_guided 70 -> 80 % and 90 -> 100 %), but on bundled
+    # shelf_3 the UR5 took 2035 iterations on average instead of 934 (25 runs side by side, with
+    # retry_rotation_sigma 0.7 in both; docs/results/bench_13_retry): not the default yet.
     approach_shares: tuple[float, ...] = (1.0,)
+    ik_restarts: int = 4
 
     def __post_init__(self) -> None:
         if not self.approach_shares or not all(0.0 < share <= 1.0 for share in self.approach_shares):
             raise ValueError(f"transitions.approach_shares must be shares in (0, 1], got {self.approach_shares}")
-    ik_restarts: int = 4
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ FIXED_ROBOTS = ("panda", "ur5", "iiwa")
 # The synthesized fixed-base tasks. The real recordings' tasks (gtamp_*) keep the benchmark's own
 # base poses, ids aligned with it, feasible or not: test/demonstration/test_gtamp_recordings.py.
 BUNDLED = [n for n in bundled_task_names() if n != "waiter" and not n.startswith("gtamp_")]
-# The stored poses are checked one handle after the other, 40 attempts per handle and end.
+# The stored poses are checked one handle after the other, 40 attempts per handle and end a round.
 EVERY_HANDLE_40 = ReachabilityParams(attempts=40, order="handle_by_handle")
 
 
@@ -58,7 +58,13 @@ def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robo
         assert graph.checker(graph.goal_state).is_valid(q0), (pose_id, "goal")
         sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
-            samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
+            # Up to three rounds, as the planner's check gives a pick further rounds: on tunnel UR5
+            # pose 2 only handleYmx serves both ends (4 of 30 samples each), and one round fails
+            # for 1 seed in 10.
+            for _ in range(3):
+                samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
+                if why is None:
+                    break
             assert why is None, f"pose {pose_id}: {why}"
             # Each sample's grasp configuration puts the gripper on the handle of the resting object.
             sample = samples[-1]
@@ -220,7 +226,13 @@ def test_waiter_task_loads_and_every_pick_is_executable_for_the_mobile_robot():
         assert graph.checker(graph.goal_state).is_valid(q0)
         sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
         for j in range(graph.num_picks):
-            samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
+            # Up to three rounds, as the planner's check gives a pick further rounds: on tunnel UR5
+            # pose 2 only handleYmx serves both ends (4 of 30 samples each), and one round fails
+            # for 1 seed in 10.
+            for _ in range(3):
+                samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
+                if why is None:
+                    break
             assert why is None, f"pose {pose_id}: {why}"
     # An object on the platform rides with the base: its world pose follows the base joints.
     scene = Scene(task, "kmr_iiwa", 0)
