@@ -134,21 +134,25 @@ class TransitionSampler:
     def _pregrasp(self, contact: pin.SE3, distance: float, q_contact: np.ndarray, in_placement,
                   rng: np.random.Generator, frozen: np.ndarray | None) -> np.ndarray | None:
         """The backed-off configuration of the first approach share that is reachable and free."""
-        for share in self.params.approach_shares:
-            pregrasp = contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0]))
-            q_pre = self.ik.solve(pregrasp, rng, seed_q=q_contact, restarts=0, accept=in_placement.is_valid,
-                                  frozen=frozen)
-            if q_pre is not None and in_placement.segment_valid(q_pre, q_contact, self.resolution):
-                return q_pre
-        return None
+        backed_off = (contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0]))
+                      for share in self.params.approach_shares)
+        return self._first_free(backed_off, q_contact, in_placement, rng, frozen, towards_contact=True)
 
     def _lift(self, contact: pin.SE3, q_contact: np.ndarray, in_grasp, rng: np.random.Generator,
               frozen: np.ndarray | None) -> np.ndarray | None:
         """The lifted configuration of the first lift height that is reachable and collision-free."""
-        for height in self.params.lift_heights:
-            lifted = pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact
-            q_lift = self.ik.solve(lifted, rng, seed_q=q_contact, restarts=0, accept=in_grasp.is_valid,
-                                   frozen=frozen)
-            if q_lift is not None and in_grasp.segment_valid(q_contact, q_lift, self.resolution):
-                return q_lift
+        lifted = (pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact for height in self.params.lift_heights)
+        return self._first_free(lifted, q_contact, in_grasp, rng, frozen, towards_contact=False)
+
+    def _first_free(self, targets, q_contact: np.ndarray, checker, rng: np.random.Generator,
+                    frozen: np.ndarray | None, towards_contact: bool) -> np.ndarray | None:
+        """IK from the contact configuration onto the first of `targets` that is reachable and whose
+        straight segment to (towards_contact) or from the contact configuration is collision-free."""
+        for target in targets:
+            q = self.ik.solve(target, rng, seed_q=q_contact, restarts=0, accept=checker.is_valid, frozen=frozen)
+            if q is None:
+                continue
+            segment = (q, q_contact) if towards_contact else (q_contact, q)
+            if checker.segment_valid(*segment, self.resolution):
+                return q
         return None
