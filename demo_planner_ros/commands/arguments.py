@@ -14,10 +14,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-
-def _range_text(lo: float, hi: float, open_lo: bool) -> str:
-    low = f"> {lo:g}" if open_lo else f">= {lo:g}"
-    return low if math.isinf(hi) else f"{low} and <= {hi:g}"
+from demo_planner_ros.ranges import in_range, range_text
 
 
 def number(lo: float = -math.inf, hi: float = math.inf, open_lo: bool = False,
@@ -29,8 +26,8 @@ def number(lo: float = -math.inf, hi: float = math.inf, open_lo: bool = False,
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {'an integer' if integer else 'a number'}, "
                                              f"got {text!r}") from None
-        if not math.isfinite(value) or value < lo or value > hi or (open_lo and value == lo):
-            raise argparse.ArgumentTypeError(f"must be a finite number {_range_text(lo, hi, open_lo)}, got {text}")
+        if not in_range(value, lo, hi, open_lo):
+            raise argparse.ArgumentTypeError(f"must be a finite number {range_text(lo, hi, open_lo)}, got {text}")
         return value
     return parse
 

@@ -28,6 +28,7 @@ import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, nearest_rotation, rotation_angles, rotation_matrices
+from demo_planner_ros.ranges import in_range, range_text
 from demo_planner_ros.scene.placement import (
     DEFAULT_GAP,
     SNAP_MAX_DISTANCE,
@@ -86,9 +87,9 @@ class SegmentationParams:
                   "min_confidence": (0, 1, False)}
         for name, (lo, hi, open_lo) in ranges.items():
             value = getattr(self, name)
-            if not (math.isfinite(value) and lo <= value <= hi and not (open_lo and value == lo)):
-                allowed = (f"> {lo:g}" if open_lo else f">= {lo:g}") + ("" if math.isinf(hi) else f" and <= {hi:g}")
-                raise ValueError(f"segmentation.{name} must be a finite number {allowed}, got {value}")
+            if not in_range(value, lo, hi, open_lo):
+                raise ValueError(f"segmentation.{name} must be a finite number {range_text(lo, hi, open_lo)}, "
+                                 f"got {value}")
 
 
 @dataclass

@@ -32,6 +32,7 @@ from demo_planner_ros.planning.termination import CancelToken, Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams
 from demo_planner_ros.planning.transitions import TransitionParams
 from demo_planner_ros.planning.validation import ValidationParams
+from demo_planner_ros.ranges import in_range, range_text
 from demo_planner_ros.scene.ik import IkParams
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Task, load_task, segmentation_params
@@ -233,10 +234,8 @@ def _check_range(name: str, dotted: str, value: Any, given: Any) -> None:
         raise ValueError(f"{name} must be one of {', '.join(CHOICES[dotted])}, got {shown}")
     if dotted in RANGES:
         lo, hi, open_lo = RANGES[dotted]
-        if value < lo or value > hi or (open_lo and value == lo):
-            low = f"> {lo:g}" if open_lo else f">= {lo:g}"
-            allowed = low if math.isinf(hi) else f"{low} and <= {hi:g}"
-            raise ValueError(f"{name} must be a finite number {allowed}, got {shown}")
+        if not in_range(value, lo, hi, open_lo):   # finite already (_convert)
+            raise ValueError(f"{name} must be a finite number {range_text(lo, hi, open_lo)}, got {shown}")
 
 
 _DEFAULT_VALUES = _leaves(PlannerConfig())
