@@ -43,7 +43,15 @@ from demo_planner_ros.baselines.hpp_settings import VARIANTS, HppSettings
 from demo_planner_ros.geometry import pose_to_dict, se3_from_xyzquat, xyzquat_from_se3
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.graph import State, StateLabel
-from demo_planner_ros.planning.path import ManipulationPath, PathPoint, Step, Waypoint, path_length
+from demo_planner_ros.planning.path import (
+    ManipulationPath,
+    PathPoint,
+    Step,
+    StepAction,
+    Waypoint,
+    append_step,
+    path_length,
+)
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
@@ -115,11 +123,8 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
     label = StateLabel(0)
     steps: list[Step] = []
 
-    def emit(action: str, object_id: str, handle_name: str, first: int, last: int) -> None:
-        if steps and steps[-1].action == action and steps[-1].object_id == object_id:
-            steps[-1] = replace(steps[-1], last=last)
-        else:
-            steps.append(Step(action, object_id, handle_name, first, last))
+    def emit(action: StepAction, object_id: str, handle_name: str, first: int, last: int) -> None:
+        append_step(steps, action, object_id, handle_name, first, last)
 
     def add(q: np.ndarray) -> None:
         objects = [xyzquat_from_se3(se3_from_xyzquat(q[rank:rank + 7])) for rank in object_ranks]

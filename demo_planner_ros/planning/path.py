@@ -128,15 +128,20 @@ class Step:
         return cls(data["action"], data["object_id"], data["handle"], first, last)
 
 
+def append_step(steps: list[Step], action: StepAction, object_id: str, handle: str, first: int, last: int) -> None:
+    """Add a step over first..last, or extend the last step when it has the same action and object."""
+    if steps and steps[-1].action == action and steps[-1].object_id == object_id:
+        steps[-1] = replace(steps[-1], last=last)
+    else:
+        steps.append(Step(action, object_id, handle, first, last))
+
+
 def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> list[Step]:
     """transit / approach / grasp / transfer / release / retreat ranges along the waypoints."""
     steps: list[Step] = []
 
-    def emit(action: str, object_id: str, handle: str, first: int, last: int) -> None:
-        if steps and steps[-1].action == action and steps[-1].object_id == object_id:
-            steps[-1] = replace(steps[-1], last=last)
-        else:
-            steps.append(Step(action, object_id, handle, first, last))
+    def emit(action: StepAction, object_id: str, handle: str, first: int, last: int) -> None:
+        append_step(steps, action, object_id, handle, first, last)
 
     n = len(waypoints)
     for k in range(n - 1):
