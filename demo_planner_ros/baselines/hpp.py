@@ -34,6 +34,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,6 @@ from demo_planner_ros.planning.path import (
     ManipulationPath,
     PathPoint,
     Step,
-    StepAction,
     Waypoint,
     append_step,
     path_length,
@@ -122,9 +122,7 @@ def to_manipulation_path(problem: DemonstrationProblem, result: dict, q_hpp: np.
     grasps = releases = 0
     label = StateLabel(0)
     steps: list[Step] = []
-
-    def emit(action: StepAction, object_id: str, handle_name: str, first: int, last: int) -> None:
-        append_step(steps, action, object_id, handle_name, first, last)
+    emit = partial(append_step, steps)
 
     def add(q: np.ndarray) -> None:
         objects = [xyzquat_from_se3(se3_from_xyzquat(q[rank:rank + 7])) for rank in object_ranks]

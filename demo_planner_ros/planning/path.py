@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -139,9 +140,7 @@ def append_step(steps: list[Step], action: StepAction, object_id: str, handle: s
 def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> list[Step]:
     """transit / approach / grasp / transfer / release / retreat ranges along the waypoints."""
     steps: list[Step] = []
-
-    def emit(action: StepAction, object_id: str, handle: str, first: int, last: int) -> None:
-        append_step(steps, action, object_id, handle, first, last)
+    emit = partial(append_step, steps)
 
     n = len(waypoints)
     for k in range(n - 1):
