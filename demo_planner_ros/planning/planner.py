@@ -39,9 +39,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     graph = ConstraintGraph(scene, problem.picks)
     robot = scene.robot
     ik = InverseKinematics(robot, config.ik)
-    fixed = {i: robot.spec.finger_open for i in robot.finger_q_indices}
-    uniform = UniformSampler(robot.lower, robot.upper, fixed, robot, scene.start_configuration(),
-                             config.search.sample_start_branch)
+    uniform = UniformSampler(robot, scene.start_configuration(), config.search.sample_start_branch)
     guided = planner.guided_sampling
     if guided:
         sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling)

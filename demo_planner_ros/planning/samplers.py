@@ -29,25 +29,22 @@ class Sampler(Protocol):
         ...
 
 
-@dataclass
 class UniformSampler:
-    lower: np.ndarray
-    upper: np.ndarray
-    fixed: dict[int, float]            # q index -> value (finger joints open)
-    # With probability `branch_probability`, a sample takes `branch_of`'s signs on the robot's branch
-    # joints (`Robot.keep_branch`): it stays on the start configuration's IK branch, where the
-    # start's tree is, instead of growing trees towards the other seven of a 7-DoF arm.
-    robot: Robot | None = None
-    branch_of: np.ndarray | None = None
-    branch_probability: float = 0.0
+    """Uniform over the robot's joint limits, fingers open.
+
+    With probability `branch_probability`, a sample takes `branch_of`'s signs on the robot's branch
+    joints (`Robot.keep_branch`): it stays on the start configuration's IK branch, where the start's
+    tree is, instead of growing trees towards the other seven of a 7-DoF arm."""
+
+    def __init__(self, robot: Robot, branch_of: np.ndarray | None = None, branch_probability: float = 0.0):
+        self.robot = robot
+        self.branch_of = branch_of
+        self.branch_probability = branch_probability
 
     def sample(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None = None) -> np.ndarray:
-        q = rng.uniform(self.lower, self.upper)
-        if (self.branch_probability and self.robot is not None and self.robot.spec.branch_joints
-                and rng.random() < self.branch_probability):
+        q = self.robot.random_configuration(rng)
+        if self.branch_probability and self.robot.spec.branch_joints and rng.random() < self.branch_probability:
             self.robot.keep_branch(q, self.branch_of)
-        for index, value in self.fixed.items():
-            q[index] = value
         return q
 
 
@@ -131,8 +128,7 @@ class DemonstrationGuidedSampler:
                     q = self._grasp_at(state, turned, rng, seed_for)
                 if q is not None:
                     self.guided += 1
-                    for index, value in self.uniform.fixed.items():
-                        q[index] = value
+                    self.uniform.robot.open_fingers(q)
                     return q
             self.fallbacks += 1
         return self.uniform.sample(state, rng)

@@ -105,7 +105,7 @@ class TransitionSampler:
             # Every transition configuration has the fingers open; a seed may not (the start of a
             # task whose robot starts with them closed, as the benchmark's do): IK keeps the seed's.
             seed_q = seed_q.copy()
-            seed_q[list(scene.robot.finger_q_indices)] = scene.robot.spec.finger_open
+            scene.robot.open_fingers(seed_q)
         if self.placement(transition).on_robot:
             # The object rides on the mobile base's platform: park the base (seed's or a random
             # one) and solve for the arm only, so the handle's pose is known.

@@ -184,8 +184,12 @@ class Robot:
     def start_configuration(self, fingers_open: bool = True) -> np.ndarray:
         q = np.array(self.spec.start_q, dtype=float)
         if fingers_open:
-            q[list(self.finger_q_indices)] = self.spec.finger_open
+            self.open_fingers(q)
         return q
+
+    def open_fingers(self, q: np.ndarray) -> None:
+        """Set q's finger joints (in place) to open, as they are while planning."""
+        q[list(self.finger_q_indices)] = self.spec.finger_open
 
     def keep_branch(self, q: np.ndarray, reference: np.ndarray) -> None:
         """Give q (in place) the reference's signs on the branch joints (`RobotSpec.branch_joints`),
@@ -196,7 +200,7 @@ class Robot:
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """Uniform within the joint limits, fingers open."""
         q = rng.uniform(self.lower, self.upper)
-        q[list(self.finger_q_indices)] = self.spec.finger_open
+        self.open_fingers(q)
         return q
 
     def gripper_pose(self, q: np.ndarray, data: pin.Data | None = None) -> pin.SE3:

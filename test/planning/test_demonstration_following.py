@@ -72,7 +72,7 @@ def test_tracking_keeps_the_gripper_on_its_line_and_stops_before_a_collision(she
 def test_follow_targets_lie_a_follow_distance_along_the_demonstration_either_way(shelf_1):
     scene, problem, graph = shelf_1
     robot = scene.robot
-    uniform = UniformSampler(robot.lower, robot.upper, {i: 0.04 for i in robot.finger_q_indices})
+    uniform = UniformSampler(robot)
     sampler = DemonstrationGuidedSampler(uniform, InverseKinematics(robot), problem.in_hand_poses)
     poses = problem.in_hand_poses[0]
     arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1))]

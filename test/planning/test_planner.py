@@ -139,7 +139,7 @@ def test_guided_targets_follow_the_demonstration_noise():
     graph = ConstraintGraph(scene, problem.picks)
     robot = scene.robot
     ik = InverseKinematics(robot)
-    uniform = UniformSampler(robot.lower, robot.upper, {i: 0.04 for i in robot.finger_q_indices})
+    uniform = UniformSampler(robot)
     sigma_t, sigma_r = 0.05, np.deg2rad(3.0)
     sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses,
                                          GuidedSamplingParams(translation_sigma=sigma_t, rotation_sigma=sigma_r))
@@ -262,7 +262,7 @@ def test_anchored_transition_seeds_come_from_the_start_or_goal_tree_not_from_nea
     graph = ConstraintGraph(scene, list(scene.task.sequence))
     robot = scene.robot
     transitions = TransitionSampler(graph, InverseKinematics(robot), resolution=RrtParams().resolution)
-    uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices})
+    uniform = UniformSampler(robot)
     rng = np.random.default_rng(3)
     rrt = MultiTreeRRT(graph, uniform, transitions, rng, RrtParams(seed_ik_from_nodes=1.0, seed_ik_from_start=0.0))
     assert rrt.check_start_goal() is None
@@ -315,8 +315,7 @@ def test_uniform_samples_keep_the_start_branch_when_asked_and_change_nothing_on_
     def samples(robot_name: str, probability: float) -> tuple[np.ndarray, np.ndarray]:
         robot = Scene(load_task("shelf_1"), robot_name, 0).robot
         start = robot.start_configuration()
-        uniform = UniformSampler(robot.lower, robot.upper, {i: robot.spec.finger_open for i in robot.finger_q_indices},
-                                 robot, start, probability)
+        uniform = UniformSampler(robot, start, probability)
         rng = np.random.default_rng(5)
         return np.array([uniform.sample(None, rng) for _ in range(400)]), start
 
@@ -365,7 +364,7 @@ def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_
     state = next(s for s in graph.grasps[0] if s.grasp.handle.name == "handleYmx")
     entrance = problem.in_hand_poses[0][56:57]
     robot = scene.robot
-    uniform = UniformSampler(robot.lower, robot.upper, {i: 0.04 for i in robot.finger_q_indices})
+    uniform = UniformSampler(robot)
 
     def sampler(retry: float) -> DemonstrationGuidedSampler:
         params = GuidedSamplingParams(translation_sigma=0.0, rotation_sigma=0.0, retry_rotation_sigma=retry)
