@@ -22,8 +22,11 @@ FIXED_ROBOTS = ("panda", "ur5", "iiwa")
 # The synthesized fixed-base tasks. The real recordings' tasks (gtamp_*) keep the benchmark's own
 # base poses, ids aligned with it, feasible or not: test/demonstration/test_gtamp_recordings.py.
 BUNDLED = [n for n in bundled_task_names() if n != "waiter" and not n.startswith("gtamp_")]
-# The stored poses are checked one handle after the other, 40 attempts per handle and end a round.
-EVERY_HANDLE_40 = ReachabilityParams(attempts=40, order="handle_by_handle")
+# The stored poses are checked as the planner checks them, the handles in turn, with up to 40 attempts
+# per handle and end a round. One handle after the other, with the same budget, spends it all on a
+# handle that cannot work before it tries the next: the 12 cases below took 250 s of a 566 s suite
+# that way, and 49 s in turn (same slow machine, 2026-12-20).
+EVERY_HANDLE_40 = ReachabilityParams(attempts=40, order="handles_in_turn")
 
 
 def test_bundled_tasks_exist():
