@@ -2,8 +2,8 @@
 recorded timing, as `ros2 bag play` does for this one topic (headers keep their recorded stamps).
 
 Frames are read with `mcap_io.read_demonstration_bag` (damaged bags replay what could be read, with
-the reader's warnings). Playback starts once a subscriber is matched, or after --wait-for-subscriber
-seconds with a warning; it ends when every frame was published and acknowledged (reliable QoS).
+the reader's warnings). Playback starts --settle seconds after a subscriber is matched, or after
+--wait-for-subscriber seconds with a warning; it ends when every frame was published and acknowledged (reliable QoS).
 Exit status: 0 played, 1 unreadable bag or bad arguments, 130 interrupted.
 """
 
@@ -25,6 +25,12 @@ from demo_planner_ros.ros.conversions import frame_to_msg
 
 PLAY_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)
+# Discovery is two-sided: the publisher may see the subscriber before the subscriber has matched the
+# publisher, and a best-effort reader (the planner node's) drops samples from a writer it has not
+# matched yet. CI lost a frame that way. Measured with Subscription.get_publisher_count against
+# Publisher.get_subscription_count, 20 fresh pairs on a loaded 2-core machine: the reader's match came
+# at most 1 ms after the writer's. The default waits 250 times that.
+SETTLE_S = 0.25
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,11 +42,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--loop", action="store_true", help="replay until interrupted")
     parser.add_argument("--wait-for-subscriber", type=float, default=10.0, metavar="S",
                         help="seconds to wait for a subscriber before playing anyway (default 10)")
+    parser.add_argument("--settle", type=float, default=SETTLE_S, metavar="S",
+                        help="seconds between a subscriber's match and the first frame (default %(default)s)")
     parser.add_argument("--node-name", default="bag_play", help="name of the publishing node")
     return parser
 
 
-def play(node, topic: str, frames: list, rate: float, loop: bool, wait_for_subscriber: float) -> int:
+def play(node, topic: str, frames: list, rate: float, loop: bool, wait_for_subscriber: float,
+         settle: float = SETTLE_S) -> int:
     """Publish frames with their recorded spacing divided by `rate`; returns how many were published."""
     messages = [frame_to_msg(f) for f in frames]
     stamps = [f.stamp for f in frames]
@@ -50,6 +59,8 @@ def play(node, topic: str, frames: list, rate: float, loop: bool, wait_for_subsc
         time.sleep(0.02)
     if publisher.get_subscription_count() == 0:
         node.get_logger().warning(f"no subscriber on {topic} after {wait_for_subscriber:g} s; playing anyway")
+    else:
+        time.sleep(settle)
     published = 0
     while True:
         start = time.monotonic()
@@ -72,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.rate > 0:
         print(f"bag_play: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
         return 1
+    if not args.settle >= 0:
+        print(f"bag_play: error: --settle must be >= 0, got {args.settle}", file=sys.stderr)
+        return 1
     try:
         contents = read_demonstration_bag(args.bag, topic=args.read_topic, ground_truth_topic=None)
     except BagError as exc:
@@ -87,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         node.get_logger().info(f"playing {len(frames)} frames ({duration:.1f} s recorded) of {args.bag} "
                                f"on {args.topic} at rate {args.rate:g}")
         started = time.monotonic()
-        n = play(node, args.topic, frames, args.rate, args.loop, args.wait_for_subscriber)
+        n = play(node, args.topic, frames, args.rate, args.loop, args.wait_for_subscriber, args.settle)
         node.get_logger().info(f"published {n} frames in {time.monotonic() - started:.1f} s")
         return 0
     except KeyboardInterrupt:

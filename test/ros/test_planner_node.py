@@ -421,7 +421,7 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
     assert f"published {demo.num_frames} frames" in played.stderr
     recorded = demo.times[-1] - demo.times[0]
     assert took > recorded / 4 * 0.9          # the recorded timing, sped up 4x, is kept
-    assert _wait_for(lambda: planner.node.buffered_frames() == demo.num_frames, 5.0)
+    assert _wait_for(lambda: planner.node.buffered_frames() == demo.num_frames, 5.0), planner.node.frame_counts
     assert planner.node.frame_counts["rejected"] == 0
 
     for planner_name in ("keypoint", "demo_guided"):
