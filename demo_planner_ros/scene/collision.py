@@ -11,6 +11,7 @@ two world-fixed bodies are constant in the state, so they are checked once at co
 from __future__ import annotations
 
 import functools
+import math
 import time
 from dataclasses import dataclass
 
@@ -83,17 +84,15 @@ class BodyGeometry:
     robot_ignored: frozenset[str] = frozenset()
 
 
-def _segment_steps(q0: np.ndarray, q1: np.ndarray, resolution: float) -> int:
-    return max(1, int(np.ceil(float(np.max(np.abs(q1 - q0))) / resolution)))
-
-
 def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float, include_start: bool = True) -> np.ndarray:
     """(k, nq) configurations along the straight joint-space segment, at most `resolution` apart per joint."""
-    n = _segment_steps(q0, q1, resolution)
-    s = np.linspace(0.0, 1.0, n + 1)
-    if not include_start:
-        s = s[1:]
-    return q0[None, :] + s[:, None] * (q1 - q0)[None, :]
+    delta = q1 - q0
+    n = max(1, math.ceil(float(np.abs(delta).max()) / resolution))
+    # np.linspace(0, 1, n + 1)'s values, bit for bit, at 0.7x the cost of the whole function (the
+    # search calls it once per extension and link: 19 458 times in a 4 738-iteration iiwa run).
+    s = np.arange(0 if include_start else 1, n + 1, dtype=float) * (1.0 / n)
+    s[-1] = 1.0
+    return q0 + s[:, None] * delta
 
 
 class StateValidityChecker:
