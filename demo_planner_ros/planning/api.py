@@ -129,7 +129,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **dict.fromkeys(("sampling.translation_sigma", "search.single_tree_state_weight", "search.seed_noise",
                      "shortcut.attempts"), _NON_NEGATIVE),
     **dict.fromkeys(("search.extend_step", "search.resolution", "timing.sample_period"), _POSITIVE),
-    **dict.fromkeys(("ik.stall_window", "sampling.ik_stall_window"), (0, math.inf, False)),
+    **dict.fromkeys(("ik.stall_window", "sampling.ik_stall_window", "ik.memo_size"), (0, math.inf, False)),
     "ik.stall_ratio": (0.0, 1.0, True),
     **dict.fromkeys(("sampling.rotation_sigma", "sampling.retry_rotation_sigma"), (0.0, math.pi, False)),
     "reachability.attempts": (1, math.inf, False),

@@ -94,10 +94,13 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
                 "ik_guided_s": sampler.ik.stats.seconds if guided else 0.0,
                 "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0}
     ik_s = sum(ik_split.values())
-    ik_calls = ik.stats.calls + sum(x.stats.calls for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x)
+    solvers = [ik] + [x for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x]
+    ik_calls = sum(x.stats.calls for x in solvers)
     outcome.profile = {"collision_s": collision_s, "ik_s": ik_s,
                        "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s),
-                       "ik_calls": float(ik_calls), **ik_split, "transition_samples": float(transitions.attempts),
+                       "ik_calls": float(ik_calls), **ik_split,
+                       "ik_memo_hits": float(sum(x.stats.memo_hits for x in solvers)),
+                       "transition_samples": float(transitions.attempts),
                        "transition_successes": float(transitions.successes), "validation_s": validation_s}
     return outcome
 

@@ -28,6 +28,7 @@ class IkStats:
     successes: int = 0
     seconds: float = 0.0
     iterations: int = 0     # descent steps, over every call and restart
+    memo_hits: int = 0      # seeded descents answered from the memo (no steps taken)
 
     @property
     def success_rate(self) -> float:
@@ -53,6 +54,12 @@ class IkParams:
     # was unchanged, median time per iteration 0.75-0.91x on every robot (docs/results/ik_stall.md).
     stall_window: int = 20
     stall_ratio: float = 0.9
+    # Seeded descents remembered (least recently used dropped first; 0: none). A descent is a pure
+    # function of its seed, target and moving joints, and the planner repeats some exactly: a
+    # transition's IK from the start configuration onto a handle at a fixed placement, then its
+    # pre-grasp and lift from that answer. The memo answers those without a step; random restarts
+    # never repeat and are not kept.
+    memo_size: int = 4096
 
 
 @dataclass
@@ -74,6 +81,22 @@ class InverseKinematics:
         mask = np.ones(model.nv, dtype=bool)
         mask[list(self.robot.finger_q_indices)] = False
         self._active = np.flatnonzero(mask)
+        self._memo: dict[bytes, tuple[np.ndarray, bool]] = {}
+
+    def _seeded_descent(self, q0: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
+        """`_descend`, answered from the memo when this seed, target and joint set came before."""
+        if not self.params.memo_size:
+            return self._descend(q0, target, active)
+        key = q0.tobytes() + target.homogeneous.tobytes() + active.tobytes()
+        known = self._memo.pop(key, None)
+        if known is None:
+            if len(self._memo) >= self.params.memo_size:
+                del self._memo[next(iter(self._memo))]      # the least recently used
+            known = self._descend(q0, target, active)
+        else:
+            self.stats.memo_hits += 1
+        self._memo[key] = known
+        return known[0].copy(), known[1]
 
     def _descend(self, q: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
         model, data, p = self._model, self._data, self.params
@@ -83,6 +106,13 @@ class InverseKinematics:
         window, stalled = p.stall_window, p.stall_ratio ** 2
         squared_errors = []
         q = q.copy()
+        # The moving joints are a leading block on every robot (fingers last): a slice and a view of q
+        # instead of fancy indexing. Small-array overhead is most of a step: this, the in-place sums
+        # and one reduction for the step bound made IK 0.78-0.83x as long, with the same answers bit
+        # for bit (200 targets, 4 restarts each, on each of the four robots).
+        contiguous = active[-1] - active[0] + 1 == len(active)
+        columns = slice(int(active[0]), int(active[-1]) + 1) if contiguous else active
+        moving = q[columns] if contiguous else None
         for i in range(p.max_iterations):
             self.stats.iterations += 1
             # One pass: forward kinematics and joint Jacobians; the frame's placement and Jacobian follow.
@@ -97,17 +127,22 @@ class InverseKinematics:
                 squared_errors.append(translation2 + rotation2)
                 if i >= window and squared_errors[i] > stalled * squared_errors[i - window]:
                     return q, False
-            jac = pin.Jlog6(offset) @ pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)[:, active]
+            jac = pin.Jlog6(offset) @ pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)[:, columns]
             # Damped least squares: J^T (J J^T + lambda I)^-1 e, with LAPACK's Cholesky solve (the
             # numpy wrapper costs more than the 6x6 solve itself).
-            x, info = _cholesky_solve(jac @ jac.T + damping, error)
+            gram = jac @ jac.T
+            gram += damping
+            x, info = _cholesky_solve(gram, error)
             if info != 0:
                 return q, False
             step = jac.T @ x
-            biggest = max(step.max(), -step.min())
+            biggest = np.abs(step).max()
             if biggest > p.max_step:
                 step *= p.max_step / biggest
-            q[active] += step
+            if moving is not None:
+                moving += step
+            else:
+                q[active] += step
             np.minimum(np.maximum(q, lower, out=q), upper, out=q)
         pin.forwardKinematics(model, data, q)
         error = pin.log6(pin.updateFramePlacement(model, data, self._frame).actInv(target)).vector
@@ -130,13 +165,13 @@ class InverseKinematics:
         try:
             for attempt in range(restarts + 1):
                 if attempt == 0 and seed_q is not None:
-                    q0 = seed_q.copy()
+                    q, ok = self._seeded_descent(seed_q, target, active)
                 else:
                     q0 = template.copy()
                     q0[active] = rng.uniform(self._lower[active], self._upper[active])
                     if branch_of is not None and self.robot.spec.branch_joints:
                         self.robot.keep_branch(q0, branch_of)
-                q, ok = self._descend(q0, target, active)
+                    q, ok = self._descend(q0, target, active)
                 if ok and (accept is None or accept(q)):
                     self.stats.successes += 1
                     return q

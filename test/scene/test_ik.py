@@ -48,3 +48,34 @@ def test_a_stalled_descent_gives_up_early_and_reachable_targets_are_still_found(
                        for k, target in enumerate(reachable))
              for name, ik in (("plain", plain), ("stalling", stalling))}
     assert found["plain"] >= 30 and found["stalling"] >= found["plain"] - 1, found
+
+
+def test_a_repeated_seeded_descent_is_answered_from_the_memo_with_the_same_solution():
+    robot = load_robot("panda")
+    start = robot.start_configuration()
+    rng = np.random.default_rng(5)
+    reference = InverseKinematics(robot, IkParams(memo_size=0))
+    ik = InverseKinematics(robot, IkParams(memo_size=2))
+    targets = [reference.gripper_pose(np.clip(start + rng.normal(0, 0.3, start.shape), robot.lower, robot.upper))
+               for _ in range(3)]
+    first = [ik.solve(t, np.random.default_rng(0), seed_q=start, restarts=0) for t in targets[:2]]
+    steps = ik.stats.iterations
+    assert all(q is not None for q in first)
+    # The same seed and target again: the same configuration, with no descent step.
+    again = ik.solve(targets[0], np.random.default_rng(0), seed_q=start, restarts=0)
+    assert np.array_equal(again, first[0]) and ik.stats.iterations == steps and ik.stats.memo_hits == 1
+    again[:] = 0.0                                      # a caller's edit does not reach the memo
+    assert np.array_equal(ik.solve(targets[0], np.random.default_rng(0), seed_q=start, restarts=0), first[0])
+    # A third target evicts the least recently used (targets[1]); its descent is taken again.
+    ik.solve(targets[2], np.random.default_rng(0), seed_q=start, restarts=0)
+    hits, steps = ik.stats.memo_hits, ik.stats.iterations
+    again = ik.solve(targets[1], np.random.default_rng(0), seed_q=start, restarts=0)
+    assert ik.stats.memo_hits == hits and ik.stats.iterations > steps
+    assert np.array_equal(again, first[1])
+    # The answers are those of IK without a memo, and random restarts are never remembered.
+    for target, q in zip(targets, first):
+        assert np.array_equal(reference.solve(target, np.random.default_rng(0), seed_q=start, restarts=0), q)
+    hits = ik.stats.memo_hits
+    for _ in range(2):
+        ik.solve(targets[0], np.random.default_rng(9), restarts=1)
+    assert ik.stats.memo_hits == hits
