@@ -13,6 +13,7 @@ from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.reachability import ReachabilityParams, find_pick_transitions
 from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.transitions import TransitionSampler
+from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.placement import placement_error
 from demo_planner_ros.scene.scene import Grasp, Scene
@@ -112,6 +113,22 @@ def test_arm_through_the_table_is_a_collision():
     batch = np.stack([scene.robot.random_configuration(rng) for _ in range(300)])
     assert np.array_equal(checker.are_valid(batch), np.array([checker.is_valid(q) for q in batch]))
     assert not checker.are_valid(batch).all() and checker.are_valid(batch).any()
+
+
+def test_segment_samples_are_linspaces_at_most_a_resolution_apart():
+    # The search's segments are sampled by `interpolate`; its values are np.linspace's bit for bit, so
+    # that seeded searches stayed the same when it stopped calling linspace.
+    rng = np.random.default_rng(4)
+    for scale in (1e-5, 0.02, 3.0):
+        q0, q1 = rng.uniform(-scale, scale, 9), rng.uniform(-scale, scale, 9)
+        for include_start in (True, False):
+            samples = interpolate(q0, q1, 0.01, include_start=include_start)
+            n = max(1, int(np.ceil(np.abs(q1 - q0).max() / 0.01)))
+            s = np.linspace(0.0, 1.0, n + 1)[0 if include_start else 1:]
+            assert np.array_equal(samples, q0[None, :] + s[:, None] * (q1 - q0)[None, :])
+            ends = np.vstack([q0, samples]) if not include_start else samples
+            assert np.abs(np.diff(ends, axis=0)).max() <= 0.01 + 1e-12
+            assert np.allclose(ends[0], q0, atol=0, rtol=0) and np.allclose(ends[-1], q1, rtol=0, atol=1e-15)
 
 
 def test_held_object_collides_but_not_with_the_fingers():
