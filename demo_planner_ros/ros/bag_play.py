@@ -27,7 +27,7 @@ PLAY_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.VOLATILE)
 # Discovery is two-sided: the publisher may see the subscriber before the subscriber has matched the
 # publisher, and a best-effort reader (the planner node's) drops samples from a writer it has not
-# matched yet. CI lost a frame that way. Measured with Subscription.get_publisher_count against
+# matched yet: the likely way a CI run lost frames. Measured with Subscription.get_publisher_count against
 # Publisher.get_subscription_count, 20 fresh pairs on a loaded 2-core machine: the reader's match came
 # at most 1 ms after the writer's. The default waits 250 times that.
 SETTLE_S = 0.25
