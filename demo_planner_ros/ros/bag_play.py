@@ -3,7 +3,8 @@ recorded timing, as `ros2 bag play` does for this one topic (headers keep their 
 
 Frames are read with `mcap_io.read_demonstration_bag` (damaged bags replay what could be read, with
 the reader's warnings). Playback starts --settle seconds after a subscriber is matched, or after
---wait-for-subscriber seconds with a warning; it ends when every frame was published and acknowledged (reliable QoS).
+--wait-for-subscriber seconds with a warning; it ends when every frame was published and
+acknowledged (reliable QoS).
 Exit status: 0 played, 1 unreadable bag or bad arguments, 130 interrupted.
 """
 

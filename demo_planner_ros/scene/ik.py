@@ -106,13 +106,12 @@ class InverseKinematics:
         window, stalled = p.stall_window, p.stall_ratio ** 2
         squared_errors = []
         q = q.copy()
-        # The moving joints are a leading block on every robot (fingers last): a slice and a view of q
-        # instead of fancy indexing. Small-array overhead is most of a step: this, the in-place sums
-        # and one reduction for the step bound made IK 0.78-0.83x as long, with the same answers bit
-        # for bit (200 targets, 4 restarts each, on each of the four robots).
+        # The moving joints are a leading block on every robot (fingers last): a slice instead of
+        # fancy indexing. Small-array overhead is most of a step: this, the in-place sums and one
+        # reduction for the step bound made IK 0.78-0.83x as long, with the same answers bit for bit
+        # (200 targets, 4 restarts each, on each of the four robots).
         contiguous = active[-1] - active[0] + 1 == len(active)
         columns = slice(int(active[0]), int(active[-1]) + 1) if contiguous else active
-        moving = q[columns] if contiguous else None
         for i in range(p.max_iterations):
             self.stats.iterations += 1
             # One pass: forward kinematics and joint Jacobians; the frame's placement and Jacobian follow.
@@ -139,10 +138,7 @@ class InverseKinematics:
             biggest = np.abs(step).max()
             if biggest > p.max_step:
                 step *= p.max_step / biggest
-            if moving is not None:
-                moving += step
-            else:
-                q[active] += step
+            q[columns] += step
             np.minimum(np.maximum(q, lower, out=q), upper, out=q)
         pin.forwardKinematics(model, data, q)
         error = pin.log6(pin.updateFramePlacement(model, data, self._frame).actInv(target)).vector

@@ -128,7 +128,7 @@ def test_segment_samples_are_linspaces_at_most_a_resolution_apart():
             assert np.array_equal(samples, q0[None, :] + s[:, None] * (q1 - q0)[None, :])
             ends = np.vstack([q0, samples]) if not include_start else samples
             assert np.abs(np.diff(ends, axis=0)).max() <= 0.01 + 1e-12
-            assert np.allclose(ends[0], q0, atol=0, rtol=0) and np.allclose(ends[-1], q1, rtol=0, atol=1e-15)
+            assert np.array_equal(ends[0], q0) and np.allclose(ends[-1], q1, rtol=0, atol=1e-15)
 
 
 def test_held_object_collides_but_not_with_the_fingers():
