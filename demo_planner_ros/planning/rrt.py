@@ -34,8 +34,14 @@ class RrtParams:
     eta_sample_tree: float = 0.1
     extend_step: float = 0.6         # max joint-space distance of one extension
     # rad (m) per joint between collision-checked configurations of the search and of transition
-    # samples. The returned path also passes the finer check of `ValidationParams`.
-    resolution: float = 0.01
+    # samples. The returned path also passes the finer check of `ValidationParams` (0.005): an edge
+    # that fails it is dropped and the search goes on. A valid extension checks every sample, so the
+    # step sets most of the collision time. 0.03 against 0.01, bundled shelf_2 / shelf_3 x iiwa,
+    # Panda, UR5, poses 0-4, seeds 1-3 and 4-6, side by side: every run solved (one 0.01 run did
+    # not in 120 s), median time 0.58-0.97x in all 12 cell pairs, iterations level (geometric mean
+    # 0.59-1.21, each within about a standard error); 0.05 was mixed (shelf_3 iiwa 1.43x).
+    # docs/results/resolution.
+    resolution: float = 0.03
     min_progress: float = 0.05       # a blocked extension shorter than this adds no node
     seed_ik_from_start: float = 0.5  # probability that transition IK starts at the start configuration
     # Probability that transition IK starts at the node nearest the handle (gripper position) among
