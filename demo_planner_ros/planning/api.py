@@ -125,7 +125,7 @@ _POSITIVE = (0.0, math.inf, True)
 RANGES: dict[str, tuple[float, float, bool]] = {
     **dict.fromkeys(("search.follow_probability", "search.eta_sample_tree", "search.seed_ik_from_start",
                      "search.seed_ik_from_nodes", "search.start_branch", "search.sample_start_branch",
-                     "reachability.time_share"), _PROBABILITY),
+                     "search.anchor_growth", "reachability.time_share"), _PROBABILITY),
     **dict.fromkeys(("sampling.translation_sigma", "search.single_tree_state_weight", "search.seed_noise",
                      "shortcut.attempts"), _NON_NEGATIVE),
     **dict.fromkeys(("search.extend_step", "search.resolution", "timing.sample_period"), _POSITIVE),

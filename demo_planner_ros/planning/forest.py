@@ -130,6 +130,30 @@ class Forest:
         nodes = self._by_state[state]
         return int(nodes.ids[int(np.argmin(nodes.ranking(q)))])
 
+    def smaller_tree(self, state: int, a: int, b: int) -> int | None:
+        """Of trees `a` and `b` (roots), the one with fewer nodes in `state`; None unless both have
+        nodes there."""
+        roots = self._state_roots[state]
+        if a == b or a not in roots or b not in roots:
+            return None
+        tree = self._trees_of_state(state)
+        return a if np.count_nonzero(tree == a) <= np.count_nonzero(tree == b) else b
+
+    def _trees_of_state(self, state: int) -> np.ndarray:
+        nodes = self._by_state[state]
+        return self._tree_root[self._node_tree_array[nodes.ids[:nodes.count]]]
+
+    def nearest_in_tree(self, state: int, q: np.ndarray, root: int) -> int:
+        """Nearest node to q among the nodes of `state` in tree `root` (which has some there)."""
+        nodes = self._by_state[state]
+        ranking = np.where(self._trees_of_state(state) == root, nodes.ranking(q), np.inf)
+        return int(nodes.ids[int(np.argmin(ranking))])
+
+    def random_node_in_tree(self, state: int, root: int, rng: np.random.Generator) -> int:
+        nodes = self._by_state[state]
+        members = nodes.ids[:nodes.count][self._trees_of_state(state) == root]
+        return int(members[rng.integers(len(members))])
+
     def random_node(self, state: int, rng: np.random.Generator) -> int:
         nodes = self._by_state[state]
         return int(nodes.ids[rng.integers(nodes.count)])

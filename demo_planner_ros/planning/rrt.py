@@ -3,8 +3,9 @@
 Each iteration either samples a transition and roots a new tree on it (probability
 `eta_sample_tree`), or grows: picks a state that has nodes (one holding several trees, where growth
 can link them, ten times likelier by default), draws a target in it, extends the nearest node
-towards it and tries to link the new node to the nearest other trees in that state. The search
-ends when the start and goal nodes are in one tree.
+towards it and tries to link the new node to the nearest other trees in that state. Where the
+start's and the goal's trees both have nodes, growth often extends the smaller of the two instead
+(`anchor_growth`). The search ends when the start and goal nodes are in one tree.
 """
 
 from __future__ import annotations
@@ -71,6 +72,17 @@ class RrtParams:
     # 0.1 against 1.0, 60 s runs, medians: iterations / 1.4 to 9.5 on shelf_2/3 panda, shelf_3 ur5
     # and tunnel/ur5 with either planner; iiwa shelf_2 demo_guided solved 10 of 10 runs instead of 7.
     single_tree_state_weight: float = 0.1
+    # Probability that growth in a state holding nodes of both the start's and the goal's trees
+    # grows the smaller of the two: an extension from its node nearest the target instead of the
+    # nearest node of any tree, a demonstration-following step from one of its nodes instead of any
+    # node. The big tree's nodes are everywhere and win nearly every nearest-node query and random
+    # pick, so a small one that reached the state through a narrow place (the box held in the
+    # compartment before its release) grew only when a target fell in its small Voronoi region.
+    # RRT-Connect's balance between its two trees, for the two that must meet. 0.5 against 0, iiwa,
+    # poses 0-4, seeds 9-16 side by side (40 runs a task): median / p90 iterations shelf_2 3 556 /
+    # 7 703 -> 2 600 / 6 994, shelf_3 4 080 / 14 458 -> 2 903 / 8 038; Panda and UR5 medians
+    # 0.83-1.02x; every run solved (docs/results/anchor_growth).
+    anchor_growth: float = 0.5
     tracking: TrackingParams = field(default_factory=TrackingParams)
 
 
@@ -235,7 +247,9 @@ class MultiTreeRRT:
 
     def _follow(self, state: State) -> None:
         """Grow a random node of a grasp state along the demonstrated object motion."""
-        node = self.forest.random_node(state.index, self.rng)
+        tree = self._starved_anchor_tree(state.index)
+        node = (self.forest.random_node(state.index, self.rng) if tree is None
+                else self.forest.random_node_in_tree(state.index, tree, self.rng))
         q = self.forest.q[node]
         handle = state.grasp.handle
         target = self._follow_target(state, self.graph.scene.held_object_pose(q, handle), self.rng)
@@ -258,6 +272,14 @@ class MultiTreeRRT:
         weights = np.array([1.0 if self.forest.holds_several_trees(s) else w_single for s in states])
         return states[int(self.rng.choice(len(states), p=weights / weights.sum()))]
 
+    def _starved_anchor_tree(self, state: int) -> int | None:
+        """With probability `anchor_growth`, where the start's and the goal's trees both have nodes
+        in `state`: the one with fewer nodes there; None otherwise."""
+        p = self.params.anchor_growth
+        if not p or self.rng.random() >= p:
+            return None
+        return self.forest.smaller_tree(state, self.forest.root(self._start), self.forest.root(self._goal))
+
     def _grow(self) -> None:
         state = self.graph.states[self._pick_growth_state()]
         if (state.is_grasp and self._follow_target is not None
@@ -265,7 +287,9 @@ class MultiTreeRRT:
             self._follow(state)
             return
         q_rand = self.sampler.sample(state, self.rng, self.seed_for)
-        near = self.forest.nearest(state.index, q_rand)
+        tree = self._starved_anchor_tree(state.index)
+        near = (self.forest.nearest(state.index, q_rand) if tree is None
+                else self.forest.nearest_in_tree(state.index, q_rand, tree))
         node, _ = self._grow_from(near, q_rand, self.params.extend_step)
         if node is not None:
             self._link_to_other_trees(node)

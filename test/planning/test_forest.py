@@ -67,3 +67,27 @@ def test_holds_several_trees_follows_merges_and_rebuilds():
     forest.rebuild_trees()
     assert [forest.holds_several_trees(s) for s in range(4)] == [_several_trees_brute_force(forest, s)
                                                                  for s in range(4)]
+
+
+def test_smaller_tree_and_its_nodes_in_a_state():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        forest = _random_forest(rng, 300, 12)
+        roots = sorted({forest.root(n) for n in range(forest.num_nodes) if forest.state[n] == 0})
+        a, b = (int(r) for r in rng.choice(roots, 2, replace=False))
+        q = rng.uniform(-1, 1, 3)
+        count = {r: sum(1 for n in range(forest.num_nodes) if forest.state[n] == 0 and forest.root(n) == r)
+                 for r in (a, b)}
+        smaller = a if count[a] <= count[b] else b
+        wanted = min((n for n in range(forest.num_nodes) if forest.state[n] == 0 and forest.root(n) == smaller),
+                     key=lambda n: float(np.sum((forest.q[n] - q) ** 2)))
+        assert forest.smaller_tree(0, a, b) == smaller
+        assert forest.nearest_in_tree(0, q, smaller) == wanted
+        assert forest.smaller_tree(0, a, a) is None
+        members = {forest.random_node_in_tree(0, smaller, rng) for _ in range(200)}
+        assert members == {n for n in range(forest.num_nodes) if forest.state[n] == 0 and forest.root(n) == smaller}
+    forest = Forest(nq=3, num_states=2)
+    only, elsewhere = forest.new_tree(), forest.new_tree()
+    forest.add_node(np.zeros(3), 0, only)
+    forest.add_node(np.ones(3), 1, elsewhere)
+    assert forest.smaller_tree(0, only, elsewhere) is None   # no node of it in state 0
