@@ -140,8 +140,9 @@ class Forest:
         return a if np.count_nonzero(tree == a) <= np.count_nonzero(tree == b) else b
 
     def _trees_of_state(self, state: int) -> np.ndarray:
+        """Tree of each node of `state`, in storage order."""
         nodes = self._by_state[state]
-        return self._tree_root[self._node_tree_array[nodes.ids[:nodes.count]]]
+        return self.roots_of(nodes.ids[:nodes.count])
 
     def nearest_in_tree(self, state: int, q: np.ndarray, root: int) -> int:
         """Nearest node to q among the nodes of `state` in tree `root` (which has some there)."""
@@ -168,7 +169,7 @@ class Forest:
             return []
         ids = nodes.ids[:nodes.count]
         d = nodes.ranking(q)
-        roots = self._tree_root[self._node_tree_array[ids]]
+        roots = self._trees_of_state(state)
         wanted = len(others) if limit is None else min(limit, len(others))
         best: dict[int, int] = {}            # root -> index of its nearest node
         if nodes.count > 4 * _CANDIDATES:

@@ -246,7 +246,8 @@ class MultiTreeRRT:
         self._link_to_other_trees(b)
 
     def _follow(self, state: State) -> None:
-        """Grow a random node of a grasp state along the demonstrated object motion."""
+        """Grow a random node of a grasp state (of the smaller anchor tree, see `anchor_growth`)
+        along the demonstrated object motion."""
         tree = self._starved_anchor_tree(state.index)
         node = (self.forest.random_node(state.index, self.rng) if tree is None
                 else self.forest.random_node_in_tree(state.index, tree, self.rng))
