@@ -222,8 +222,10 @@ def _convert(name: str, default: Any, value: Any) -> Any:
             raise refuse("text")
         return value
     if isinstance(default, tuple):
+        if value == "" or (isinstance(value, (list, tuple)) and not value):
+            return ()       # an empty list; the stage's class refuses it where it needs items
         items = value.split(",") if isinstance(value, str) else value
-        if not isinstance(items, (list, tuple)) or not items:
+        if not isinstance(items, (list, tuple)):
             raise refuse("a comma list")
         kind = type(default[0]) if default else float
         return tuple(_convert(name, kind(), item) for item in items)

@@ -56,6 +56,8 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
     reachability = ReachabilityParams(attempts=attempts_per_end, order=POSE_CHECK_ORDER)
     for j in range(graph.num_picks):
         _, why = find_pick_transitions(graph, sampler, j, rng, reachability, q0)
+        if why is not None and sampler.allow_fallback_approach(j):     # as the planner's check does
+            _, why = find_pick_transitions(graph, sampler, j, rng, reachability, q0)
         if why is not None:
             return PoseCheck(False, why)
     if task.straight_carries:

@@ -101,6 +101,10 @@ def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, r
                        rng: np.random.Generator, params: ReachabilityParams, termination: Termination) -> str | None:
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
+    A pick that has none after its first round gets a round with the fallback approach shares
+    (`TransitionParams.fallback_approach_shares`), which its transitions keep for the search, then
+    further rounds within `params.time_share` of the time limit.
+
     Returns why the problem is infeasible (object and placement named), or None."""
     start_branch = rrt.params.start_branch
     for j in range(graph.num_picks):
@@ -114,6 +118,8 @@ def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, r
             rounds += 1
             if why is None:
                 break
+            if transitions.allow_fallback_approach(j):
+                continue    # shorter approaches are a new question, not more of the same: one round whatever the budget
             budget = params.time_share * termination.max_time
             if not budget or termination.elapsed() >= budget:
                 return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"

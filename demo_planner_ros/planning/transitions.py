@@ -28,20 +28,26 @@ class TransitionParams:
     # the first, and a lower lift still clears the support.
     lift_heights: tuple[float, ...] = (0.03, 0.01, 0.005)
     approach_margin: float = 0.0       # m added to the handle clearance
-    # Shares of that approach distance tried in order for the pre-grasp (and post-release retreat):
-    # at the edge of the arm's reach the full distance may have no IK while a shorter one does
-    # (gtamp_shelf_1, Panda pose 8: the mustard bottle's release through handleXpy had contact IK
-    # in 39 of 40 tries and a pre-grasp at 8 cm in none). The benchmark's checker asks for no
-    # pre-grasp distance; a shorter one only makes the retreat shorter. With (1, 0.5, 0.25) that pose
-    # and UR5 pose 6 solve (gtamp_shelf_1 demo_guided 70 -> 80 % and 90 -> 100 %), but on bundled
-    # shelf_3 the UR5 took 2035 iterations on average instead of 934 (25 runs side by side, with
-    # retry_rotation_sigma 0.7 in both; docs/results/bench_13_retry): not the default yet.
+    # Shares of that approach distance tried in order for the pre-grasp (and post-release retreat).
+    # The benchmark's checker asks for no pre-grasp distance; a shorter one only makes the retreat
+    # shorter.
     approach_shares: tuple[float, ...] = (1.0,)
+    # Shares tried after those, only for a pick the reachability check found no handle for in its
+    # first round (`TransitionSampler.allow_fallback_approach`): at the edge of the arm's reach the
+    # full distance may have no IK while a shorter one does (gtamp_shelf_1, Panda pose 8: the
+    # mustard bottle's release through handleXpy had contact IK in 39 of 40 tries and a pre-grasp
+    # at 8 cm in none). Not for every pick: given to all of them, on bundled shelf_3 the UR5 took
+    # 2035 iterations on average instead of 934 (25 runs side by side, docs/results/bench_13_retry).
+    # Empty: never.
+    fallback_approach_shares: tuple[float, ...] = (0.5, 0.25)
     ik_restarts: int = 4
 
     def __post_init__(self) -> None:
         if not self.approach_shares or not all(0.0 < share <= 1.0 for share in self.approach_shares):
             raise ValueError(f"transitions.approach_shares must be shares in (0, 1], got {self.approach_shares}")
+        if not all(0.0 < share <= 1.0 for share in self.fallback_approach_shares):
+            raise ValueError("transitions.fallback_approach_shares must be shares in (0, 1], "
+                             f"got {self.fallback_approach_shares}")
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,20 @@ class TransitionSampler:
         # Per transition index of the graph: [successes, attempts].
         self.stats = [[0, 0] for _ in graph.transitions]
         self._index = {id(t): k for k, t in enumerate(graph.transitions)}
+        self._fallback_picks: set[int] = set()
+
+    def allow_fallback_approach(self, pick: int) -> bool:
+        """From now on, pick `pick`'s transitions also try `params.fallback_approach_shares`.
+        False when that changes nothing (none, or allowed before)."""
+        if not self.params.fallback_approach_shares or pick in self._fallback_picks:
+            return False
+        self._fallback_picks.add(pick)
+        return True
+
+    def approach_shares(self, transition: Transition) -> tuple[float, ...]:
+        if transition.step in self._fallback_picks:
+            return self.params.approach_shares + self.params.fallback_approach_shares
+        return self.params.approach_shares
 
     def placement(self, transition: Transition):
         """Resting placement of the picked object at the transition (before the pick or after the release)."""
@@ -120,7 +140,8 @@ class TransitionSampler:
                                   frozen=frozen, branch_of=branch_of)
         if q_contact is None:
             return None
-        q_pre = self._pregrasp(contact, handle.clearance + p.approach_margin, q_contact, in_placement, rng, frozen)
+        q_pre = self._pregrasp(contact, handle.clearance + p.approach_margin, self.approach_shares(transition),
+                               q_contact, in_placement, rng, frozen)
         if q_pre is None:
             return None
         q_lift = self._lift(contact, q_contact, in_grasp, rng, frozen)
@@ -131,11 +152,11 @@ class TransitionSampler:
         return TransitionSample(transition, ((q_pre, placement_state), (q_contact, placement_state),
                                              (q_contact, grasp_state), (q_lift, grasp_state)))
 
-    def _pregrasp(self, contact: pin.SE3, distance: float, q_contact: np.ndarray, in_placement,
-                  rng: np.random.Generator, frozen: np.ndarray | None) -> np.ndarray | None:
+    def _pregrasp(self, contact: pin.SE3, distance: float, shares: tuple[float, ...], q_contact: np.ndarray,
+                  in_placement, rng: np.random.Generator, frozen: np.ndarray | None) -> np.ndarray | None:
         """The backed-off configuration of the first approach share that is reachable and free."""
         backed_off = (contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0]))
-                      for share in self.params.approach_shares)
+                      for share in shares)
         return self._first_free(backed_off, q_contact, in_placement, rng, frozen, towards_contact=True)
 
     def _lift(self, contact: pin.SE3, q_contact: np.ndarray, in_grasp, rng: np.random.Generator,

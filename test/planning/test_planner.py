@@ -240,12 +240,17 @@ def test_transitions_open_the_fingers_of_a_seed_that_has_them_closed():
 
 def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_is_called_infeasible():
     """gtamp_shelf_2 from the benchmark's Panda pose 0: the standing mustard bottle's side handles
-    are out of reach. One round of attempts alone gives up at once; by default the check goes on for
-    a quarter of the time limit, then names the object, the placement and the rounds."""
+    are out of reach. One round of attempts alone gives up at once, and with no time share the round
+    with the shorter approaches is the only other; by default the check goes on for a quarter of the
+    time limit, then names the object, the placement and the rounds."""
+    alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": ""}
     once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
-                config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
+                config=PlannerConfig().with_overrides(alone)))
     assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
     assert "rounds" not in once.message
+    twice = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
+                 config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
+    assert not twice.success and "in 2 rounds" in twice.message
     # A 5 s budget: a round takes 0.5-1.5 s here, so a loaded machine still runs several.
     retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
@@ -353,6 +358,19 @@ def test_a_shorter_retreat_releases_where_the_full_approach_distance_is_out_of_r
         (q_pre, _), (q_contact, _) = sample.waypoints[:2]
         backed_off = np.linalg.norm(gripper(q_pre).translation - gripper(q_contact).translation)
         assert 0.01 < backed_off < 0.045          # half or a quarter of the 8 cm approach
+
+
+def test_the_shorter_approaches_are_tried_for_a_pick_whose_first_reachability_round_fails():
+    """The same pose, planned: the first round finds no release for the mustard bottle, the round with
+    the fallback shares does, and the plan is solved (validated). Without them the task is refused."""
+    request = dict(task="gtamp_shelf_1", robot="panda", robot_pose_id=8, planner="demo_guided", seed=1,
+                   max_planning_time=30)
+    assert plan(PlanRequest(**request)).success
+    without = PlannerConfig().with_overrides({"transitions.fallback_approach_shares": "",
+                                              "reachability.time_share": 0.0})
+    refused = plan(PlanRequest(**request, config=without))
+    assert not refused.success
+    assert "mustard_bottle cannot be released at its intermediate placement" in refused.message
 
 
 def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_fallback():
