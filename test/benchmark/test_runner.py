@@ -66,6 +66,17 @@ def test_sweep_writes_one_record_per_run(tiny_sweep):
     assert sorted(r["seed"] for r in records) == [1, 2]
 
 
+def test_a_record_keeps_the_planners_warnings():
+    """gtamp_shelf_1's mustard bottle jumps 6 cm at rest in the recording: the planner warns, and the
+    benchmark record says so, as the plan command does."""
+    from demo_planner_ros.benchmark.job import run_spec
+    from demo_planner_ros.benchmark.records import RunSpec
+
+    record = run_spec(RunSpec("gtamp_shelf_1", "panda", 1, 1, "keypoint", 30.0))
+    assert record["success"]
+    assert any("mustard_bottle' moves 6.0 cm" in w for w in record["warnings"]), record["warnings"]
+
+
 def test_resume_skips_done_runs(tiny_sweep, tmp_path):
     out = tmp_path / "resume"
     out.mkdir()
