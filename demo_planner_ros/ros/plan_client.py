@@ -35,6 +35,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
+from demo_planner_ros.ros.bag_play import SETTLE_S
 from demo_planner_ros.ros.conversions import FieldError, message_to_data, set_message_fields
 from demo_planner_ros.ros.qos import STATUS_QOS, service_qos
 
@@ -171,6 +172,16 @@ class PlanClient:
             if time.monotonic() >= deadline:
                 return False
             self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def wait_for_reader(self, publisher, timeout: float, settle: float = SETTLE_S) -> bool:
+        """Spin until `publisher` has matched a reader (False after `timeout`), then `settle` more
+        seconds: the reader may match the writer after the writer matched it, and a best-effort
+        reader drops what comes before (`bag_play.SETTLE_S`)."""
+        if not self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout):
+            return False
+        settled = time.monotonic() + settle
+        self.spin_until(lambda: time.monotonic() >= settled, settle + 1.0)
         return True
 
     def result_of(self, job_id: int, timeout: float) -> PlanResult | None:

@@ -202,7 +202,7 @@ def test_a_frame_flood_is_bounded_and_the_node_keeps_serving(ros_domain) -> None
     under = Served(ros_domain, max_buffered_frames=200)
     try:
         publisher = under.client.node.create_publisher(DemoFrame, under.topic, qos_profile_sensor_data)
-        assert under.client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+        assert under.client.wait_for_reader(publisher, TIMEOUT_S)
         frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
         frame.header.frame_id = "world"
         # Bursts as fast as Python publishes, until the node has taken in twice its bound. Best-effort
@@ -237,7 +237,7 @@ def _bag_frames() -> list[DemoFrame]:
 
 def test_best_effort_frames_are_planned_from_and_named(served: Served) -> None:
     publisher = served.client.node.create_publisher(DemoFrame, served.topic, qos_profile_sensor_data)
-    assert served.client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
     frames = _bag_frames()
     for msg in frames:
         publisher.publish(msg)
@@ -254,7 +254,7 @@ def test_best_effort_frames_are_planned_from_and_named(served: Served) -> None:
 
 def test_refused_frames_fail_the_request_instead_of_the_tasks_bag(served: Served) -> None:
     publisher = served.client.node.create_publisher(DemoFrame, served.topic, qos_profile_sensor_data)
-    assert served.client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
     other_task = DemoFrame(object_ids=["sugar_box"], poses=[Pose()], grasped=[False])
     all_nan = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
     all_nan.poses[0].position.x = all_nan.poses[0].orientation.w = float("nan")
@@ -274,7 +274,7 @@ def test_refused_frames_fail_the_request_instead_of_the_tasks_bag(served: Served
 
 def test_stamps_that_run_backwards_are_reported(served: Served) -> None:
     publisher = served.client.node.create_publisher(DemoFrame, served.topic, 10)
-    assert served.client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
     for sec in (3, 2, 5):
         msg = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
         msg.header.stamp.sec = sec

@@ -316,7 +316,7 @@ def test_request_defaults_and_bounded_buffer(ros_domain) -> None:
         # The buffer keeps the newest max_buffered_frames frames.
         client = under_test.client
         publisher = client.node.create_publisher(DemoFrame, under_test.topic, 10)
-        assert client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+        assert client.wait_for_reader(publisher, TIMEOUT_S)
         for sec in range(1, 6):
             frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
             frame.header.stamp.sec = sec
@@ -378,7 +378,7 @@ def test_refusals_and_bad_input_keep_the_node_serving(planner: NodeUnderTest, ta
     nan.poses[0].position.x = float("nan")
     unnormed = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
     unnormed.poses[0].orientation.w = 2.0
-    assert client.spin_until(lambda: publisher.get_subscription_count() > 0, TIMEOUT_S)
+    assert client.wait_for_reader(publisher, TIMEOUT_S)
     for msg in [good, *bad, nan, unnormed]:
         publisher.publish(msg)
     assert client.spin_until(lambda: planner.node.frame_counts["received"] == 6, TIMEOUT_S)
