@@ -98,15 +98,17 @@ bench-collision: setup
 bench-overhead: setup
 	"$(VENV)/bin/demo-planner" bench-overhead
 
-# The thesis's protocol on the five real recordings, into docs/results/gtamp (resumable: a sweep
-# stopped midway goes on where it was). GTAMP_WORKERS runs in parallel (2 cores here).
-GTAMP_OUT ?= docs/results/gtamp
+# The thesis's protocol on the five real recordings (resumable: a sweep stopped midway goes on where
+# it was). GTAMP_WORKERS runs in parallel (2 cores here). docs/results/gtamp holds the complete sweep
+# at the planner defaults of 2026-12-16; the one at today's defaults goes on in GTAMP_OUT.
+GTAMP_OUT ?= docs/results/gtamp_2026_12_20
 GTAMP_WORKERS ?= 2
 bench-gtamp: setup
 	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
 		--tasks gtamp_shelf_0,gtamp_shelf_1,gtamp_shelf_2,gtamp_tunnel_0 --robots panda,ur5,iiwa \
 		--planners demo_guided,keypoint,hpp --poses 0-9 --seeds 1-10 \
 		--planner-seeds keypoint=1-3 --planner-seeds hpp=1 --max-time 60
+	cp "$(GTAMP_OUT)/sweep.json" "$(GTAMP_OUT)/sweep_fixed.json"   # the waiter step writes its own
 	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
 		--tasks gtamp_waiter_0 --robots kmr_iiwa --planners demo_guided,keypoint --poses 0 --seeds 1-10 \
 		--max-time 300
