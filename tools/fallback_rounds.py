@@ -33,8 +33,10 @@ def main() -> None:
     plain = transitions.TransitionSampler.allow_fallback_approach
 
     def recording(sampler, pick: int) -> bool:
-        allowed.append(pick)
-        return plain(sampler, pick)
+        granted = plain(sampler, pick)
+        if granted:         # a later failed round asks again, and changes nothing
+            allowed.append(pick)
+        return granted
 
     transitions.TransitionSampler.allow_fallback_approach = recording
     grid = itertools.product(args.tasks.split(","), args.robots.split(","), parse_int_set(args.poses),
