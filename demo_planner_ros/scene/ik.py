@@ -1,7 +1,8 @@
 """Inverse kinematics of the gripper frame: damped least squares on SE(3) with joint limits.
 
 Finger joints are not moved (they stay at the seed's value, open while planning). Restarts draw
-random seeds from the caller's generator, so results are deterministic given a seed.
+random seeds from the caller's generator, so results are deterministic given a seed. Each descent
+runs compiled (`scene.ik_kernel`); Pinocchio checks every answer it calls converged.
 """
 
 from __future__ import annotations
@@ -12,12 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
-
-def _cholesky_solve(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
-    _, x, info = dposv(a, b)
-    return x, info
+from demo_planner_ros.scene import ik_kernel
 
 
 @dataclass
@@ -82,6 +79,8 @@ class InverseKinematics:
         mask[list(self.robot.finger_q_indices)] = False
         self._active = np.flatnonzero(mask)
         self._memo: dict[bytes, tuple[np.ndarray, bool]] = {}
+        self._chain = ik_kernel.ChainModel.from_pinocchio(model, self._frame)
+        self._columns: dict[bytes, np.ndarray] = {}
 
     def _seeded_descent(self, q0: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
         """`_descend`, answered from the memo when this seed, target and joint set came before."""
@@ -99,50 +98,21 @@ class InverseKinematics:
         return known[0].copy(), known[1]
 
     def _descend(self, q: np.ndarray, target: pin.SE3, active: np.ndarray) -> tuple[np.ndarray, bool]:
-        model, data, p = self._model, self._data, self.params
-        lower, upper = self._lower, self._upper
-        damping = p.damping * np.eye(6)
-        tol_t2, tol_r2 = p.translation_tolerance ** 2, p.rotation_tolerance ** 2
-        window, stalled = p.stall_window, p.stall_ratio ** 2
-        squared_errors = []
-        q = q.copy()
-        # The moving joints are a leading block on every robot (fingers last): a slice instead of
-        # fancy indexing. Small-array overhead is most of a step: this, the in-place sums and one
-        # reduction for the step bound made IK 0.78-0.83x as long, with the same answers bit for bit
-        # (200 targets, 4 restarts each, on each of the four robots).
-        contiguous = active[-1] - active[0] + 1 == len(active)
-        columns = slice(int(active[0]), int(active[-1]) + 1) if contiguous else active
-        for i in range(p.max_iterations):
-            self.stats.iterations += 1
-            # One pass: forward kinematics and joint Jacobians; the frame's placement and Jacobian follow.
-            pin.computeJointJacobians(model, data, q)
-            offset = pin.updateFramePlacement(model, data, self._frame).actInv(target)
-            # Error of the current pose seen from the target, in the current (local) frame.
-            error = pin.log6(offset).vector
-            translation2, rotation2 = error[:3] @ error[:3], error[3:] @ error[3:]
-            if translation2 < tol_t2 and rotation2 < tol_r2:
-                return q, True
-            if window:
-                squared_errors.append(translation2 + rotation2)
-                if i >= window and squared_errors[i] > stalled * squared_errors[i - window]:
-                    return q, False
-            jac = pin.Jlog6(offset) @ pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)[:, columns]
-            # Damped least squares: J^T (J J^T + lambda I)^-1 e, with LAPACK's Cholesky solve (the
-            # numpy wrapper costs more than the 6x6 solve itself).
-            gram = jac @ jac.T
-            gram += damping
-            x, info = _cholesky_solve(gram, error)
-            if info != 0:
-                return q, False
-            step = jac.T @ x
-            biggest = np.abs(step).max()
-            if biggest > p.max_step:
-                step *= p.max_step / biggest
-            q[columns] += step
-            np.minimum(np.maximum(q, lower, out=q), upper, out=q)
-        pin.forwardKinematics(model, data, q)
-        error = pin.log6(pin.updateFramePlacement(model, data, self._frame).actInv(target)).vector
-        return q, bool(error[:3] @ error[:3] < tol_t2 and error[3:] @ error[3:] < tol_r2)
+        key = active.tobytes()
+        column_of = self._columns.get(key)
+        if column_of is None:
+            column_of = self._columns[key] = self._chain.columns(self._model.nq, active)
+        q, converged, steps = ik_kernel.descend(self._chain, q, target, self._lower, self._upper, active,
+                                                self.params, column_of)
+        self.stats.iterations += steps
+        if converged:
+            # Pinocchio has the last word on what reached the target (the kernel agrees to 1e-11 m).
+            pin.forwardKinematics(self._model, self._data, q)
+            error = pin.log6(pin.updateFramePlacement(self._model, self._data, self._frame).actInv(target)).vector
+            p = self.params
+            converged = bool(error[:3] @ error[:3] < p.translation_tolerance ** 2
+                             and error[3:] @ error[3:] < p.rotation_tolerance ** 2)
+        return q, converged
 
     def solve(self, target: pin.SE3, rng: np.random.Generator, seed_q: np.ndarray | None = None,
               restarts: int = 8, accept: Callable[[np.ndarray], bool] | None = None,
