@@ -48,12 +48,12 @@ def load_demonstration(source: str | Path | Demonstration | None, scene: Scene) 
     the key poses (enough for the keypoint planner)."""
     if isinstance(source, Demonstration):
         return source
-    if source:
-        return read_demonstration_bag(Path(source)).demonstration
-    path = scene.task.demonstration
-    if path is None or not Path(path).exists():
+    path = Path(source) if source else scene.task.demonstration
+    if not source and (path is None or not Path(path).exists()):
         return None
-    return read_demonstration_bag(path).demonstration
+    # Planning reads the demonstration only: a synthesized bag's ground-truth topic would double
+    # the decoding (0.20 of 0.38 s on bundled shelf_3, the planning clock running).
+    return read_demonstration_bag(path, ground_truth_topic=None).demonstration
 
 
 def build_problem(scene: Scene, demonstration: Demonstration | None,
