@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
@@ -96,16 +97,22 @@ def _log3_into(r, w):
         for i in range(3):
             w[i] *= scale
     else:
-        # Near pi the antisymmetric part vanishes: the axis comes from the diagonal, its signs
-        # from the antisymmetric part.
-        norm2 = 0.0
+        # Near pi the antisymmetric part vanishes: the axis comes from the symmetric part
+        # (R + R^T)/2 = cos I + (1 - cos) a a^T, read on its largest diagonal entry; the sign from
+        # the antisymmetric part there (either sign at exactly pi).
+        k = 0
+        for i in range(1, 3):
+            if r[i, i] > r[k, k]:
+                k = i
+        one_minus_cos = 1.0 - cosine
+        a_k = math.sqrt(max(0.0, (r[k, k] - cosine) / one_minus_cos))
+        sign = -1.0 if w[k] < 0.0 else 1.0
+        axis = np.empty(3)
         for i in range(3):
-            value = math.sqrt(max(0.0, (r[i, i] - cosine) / (1.0 - cosine)))
-            w[i] = value if w[i] >= 0.0 else -value
-            norm2 += w[i] * w[i]
-        scale = theta / math.sqrt(norm2)
+            axis[i] = a_k if i == k else (r[i, k] + r[k, i]) / (2.0 * one_minus_cos * a_k)
+        norm = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
         for i in range(3):
-            w[i] *= scale
+            w[i] = sign * theta * axis[i] / norm
     return theta
 
 
@@ -369,20 +376,11 @@ def _load_compiled() -> None:
     chain = ChainModel(parent_rotations=np.eye(3)[None], parent_translations=np.zeros((1, 3)),
                        axes=np.array([2]), kinds=np.array([REVOLUTE]), q_indices=np.array([0]),
                        frame_rotation=np.eye(3), frame_translation=np.array([1.0, 0.0, 0.0]))
-    settings = _WarmUpSettings()
+    # Any values of the right types (the compiled signature depends on types only).
+    settings = SimpleNamespace(max_iterations=20, translation_tolerance=1e-4, rotation_tolerance=1e-3,
+                               damping=1e-3, max_step=0.5, stall_window=20, stall_ratio=0.9)
     target = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.5])), np.array([np.cos(0.5), np.sin(0.5), 0.0]))
     descend(chain, np.zeros(1), target, np.full(1, -3.0), np.full(1, 3.0), np.array([0]), settings)
-
-
-@dataclass(frozen=True)
-class _WarmUpSettings:
-    max_iterations: int = 20
-    translation_tolerance: float = 1e-4
-    rotation_tolerance: float = 1e-3
-    damping: float = 1e-3
-    max_step: float = 0.5
-    stall_window: int = 20
-    stall_ratio: float = 0.9
 
 
 _load_compiled()

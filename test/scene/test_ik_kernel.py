@@ -43,8 +43,18 @@ def test_log6_and_jlog6_are_pinocchios_also_near_zero_and_pi():
             element.rotation = pin.exp3(axis * (np.pi - 10 ** rng.uniform(-9, -1)))
         error, jlog = ik_kernel.log6_and_jlog6(element.rotation, element.translation)
         assert np.allclose(error, pin.log6(element).vector, atol=1e-7)
+        assert np.allclose(pin.exp6(pin.Motion(error)).homogeneous, element.homogeneous, atol=1e-7)
         # 1e-4: between 1e-3 and 1e-2 rad, Jlog6's closed form loses digits to cancellation.
         assert np.allclose(jlog, pin.Jlog6(element), atol=1e-4)
+
+
+def test_log3_at_exactly_pi_finds_the_axis_up_to_its_sign():
+    for axis in ([1.0, -1.0, 0.0], [0.2, 0.3, -0.9], [0.0, 0.0, 1.0], [-0.6, 0.8, 0.0]):
+        axis = np.array(axis) / np.linalg.norm(axis)
+        rotation = 2.0 * np.outer(axis, axis) - np.eye(3)          # a half turn
+        error, _ = ik_kernel.log6_and_jlog6(rotation, np.zeros(3))
+        assert np.isclose(np.linalg.norm(error[3:]), np.pi)
+        assert np.allclose(pin.exp3(error[3:]), rotation, atol=1e-7)   # acos near -1: theta to 1e-8
 
 
 def _reference_descent(robot, q, target, active, p: IkParams):
