@@ -51,8 +51,9 @@ def load_demonstration(source: str | Path | Demonstration | None, scene: Scene) 
     path = Path(source) if source else scene.task.demonstration
     if not source and (path is None or not Path(path).exists()):
         return None
-    # Planning reads the demonstration only: a synthesized bag's ground-truth topic would double
-    # the decoding (0.20 of 0.38 s on bundled shelf_3, the planning clock running).
+    # Planning reads the demonstration only: decoding a synthesized bag's ground-truth topic too
+    # took bundled shelf_3's read from 0.039 to 0.071 s (0.16 s on a loaded machine), with the
+    # planning clock running.
     return read_demonstration_bag(path, ground_truth_topic=None).demonstration
 
 

@@ -107,8 +107,7 @@ class InverseKinematics:
         self.stats.iterations += steps
         if converged:
             # Pinocchio has the last word on what reached the target (the kernel agrees to 1e-11 m).
-            pin.forwardKinematics(self._model, self._data, q)
-            error = pin.log6(pin.updateFramePlacement(self._model, self._data, self._frame).actInv(target)).vector
+            error = pin.log6(self.gripper_pose(q).actInv(target)).vector
             p = self.params
             converged = bool(error[:3] @ error[:3] < p.translation_tolerance ** 2
                              and error[3:] @ error[3:] < p.rotation_tolerance ** 2)
