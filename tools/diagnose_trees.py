@@ -4,7 +4,10 @@
 Runs `plan` with the multi-tree RRT wrapped so that it records, per state of the constraint graph:
 the number of trees over time, the joint-space distance from each new transition root to the nearest
 node of another tree in its state, and every link attempt with where it stopped (reached, or blocked
-by a collision after some share of the way). Prints tables; `--json` writes the raw records.
+by a collision after some share of the way). It also records where the two trees that must meet,
+the start's and the goal's, have nodes over the iterations, and, in each state they share, how far
+apart their nearest nodes are: a search that waits shows the state it waits in. Prints tables;
+`--json` writes the raw records.
 
     .venv/bin/python tools/diagnose_trees.py --task shelf_3 --robot iiwa --robot-pose 0 --seed 1
 """
@@ -29,11 +32,31 @@ class InstrumentedRRT(MultiTreeRRT):
         self.roots: list[dict] = []        # one per transition-tree end
         self.links: list[dict] = []        # one per link attempt
         self.tree_counts: list[tuple[int, list[int]]] = []   # (iteration, trees per state)
+        # (iteration, states of the start's tree, states of the goal's tree, {shared state: joint-space
+        # distance between the two trees' nearest nodes there})
+        self.anchors: list[tuple[int, list[int], list[int], dict[int, float]]] = []
         self._iteration = 0
         self._context = "growth"
 
     def trees_per_state(self) -> list[int]:
         return [len(self.forest._state_roots[s]) for s in range(len(self.graph.states))]
+
+    def anchor_states(self) -> tuple[list[int], list[int], dict[int, float]]:
+        forest = self.forest
+        start, goal = forest.root(self._start), forest.root(self._goal)
+        of_start = [s for s in range(len(self.graph.states)) if start in forest._state_roots[s]]
+        of_goal = [s for s in range(len(self.graph.states)) if goal in forest._state_roots[s]]
+        gaps = {}
+        for state in set(of_start) & set(of_goal):
+            if start == goal:
+                gaps[state] = 0.0
+                continue
+            nodes = forest._by_state[state]
+            q = nodes.q[:nodes.count]
+            roots = forest.roots_of(nodes.ids[:nodes.count])
+            a, b = q[roots == start], q[roots == goal]
+            gaps[state] = float(min(np.linalg.norm(b - x, axis=1).min() for x in a))
+        return of_start, of_goal, gaps
 
     def add_transition_tree(self, sample) -> None:
         for q, state in (sample.placement_end, sample.grasp_end):
@@ -64,6 +87,8 @@ class InstrumentedRRT(MultiTreeRRT):
                 outer._iteration = iterations
                 if iterations % 500 == 0:
                     outer.tree_counts.append((iterations, outer.trees_per_state()))
+                if iterations % 100 == 0 and outer._start is not None:
+                    outer.anchors.append((iterations, *outer.anchor_states()))
                 return termination.reason(iterations)
 
             def elapsed(self):
@@ -81,6 +106,42 @@ def _quantiles(values: list[float]) -> str:
         return "-"
     q = np.percentile(values, [10, 50, 90])
     return f"{q[0]:.2f} / {q[1]:.2f} / {q[2]:.2f}"
+
+
+def _print_anchors(rrt: InstrumentedRRT, iterations: int) -> None:
+    """Where the start's and the goal's trees are, every time that changes, and the states they share
+    with the joint-space distance between their nearest nodes (every 100 iterations, first and last
+    of each stretch), so that the state a slow run waits in stands out."""
+    print("\nthe start's and the goal's trees: states with nodes of each, and the states both have with"
+          " the joint-space distance [rad] between their nearest nodes there")
+    last = None
+    for k, (iteration, of_start, of_goal, gaps) in enumerate(rrt.anchors):
+        changed = last is None or (of_start, of_goal) != last
+        following = rrt.anchors[k + 1][1:3] if k + 1 < len(rrt.anchors) else None
+        ends_stretch = following != (of_start, of_goal)
+        if changed or ends_stretch:
+            shared = ", ".join(f"{s}: {d:.2f}" for s, d in sorted(gaps.items())) or "-"
+            print(f"  {iteration:>7}  start {of_start}  goal {of_goal}  shared {shared}")
+        last = (of_start, of_goal)
+    if rrt.anchors:
+        waited = _longest_wait(rrt.anchors, iterations)
+        if waited is not None:
+            state, since = waited
+            print(f"  longest wait: state {state} ({rrt.graph.states[state].label}), shared from iteration "
+                  f"{since} to {iterations}")
+
+
+def _longest_wait(anchors, iterations: int) -> tuple[int, int] | None:
+    """The shared state the two trees held longest without meeting, with the iteration it was first
+    shared from (the run ends when they meet)."""
+    first_shared: dict[int, int] = {}
+    for iteration, _, _, gaps in anchors:
+        for state in gaps:
+            first_shared.setdefault(state, iteration)
+    if not first_shared:
+        return None
+    state = min(first_shared, key=first_shared.get)
+    return state, first_shared[state]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,9 +204,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{_quantiles([link['distance'] for link in links]):>30} {_quantiles(blocked):>36}")
     reached_distances = [link["distance"] for link in rrt.links if link["reached"]]
     print(f"  reached links' distance p10/p50/p90: {_quantiles(reached_distances)}")
+    _print_anchors(rrt, outcome.iterations)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"roots": rrt.roots, "links": rrt.links, "tree_counts": rrt.tree_counts,
+                       "anchors": [{"iteration": i, "start_states": a, "goal_states": b,
+                                    "shared_gaps": {str(k): v for k, v in g.items()}}
+                                   for i, a, b, g in rrt.anchors],
                        "summary": outcome.summary()}, f)
     return 0
 
