@@ -172,6 +172,13 @@ def perturb_pose(pose: pin.SE3, rng: np.random.Generator, translation_sigma: flo
     return pin.SE3(rotation, translation)
 
 
+def interpolate_pose(a: pin.SE3, b: pin.SE3, t: float) -> pin.SE3:
+    """The pose a share t of the way from a to b: translation on the straight line, rotation on the
+    shortest arc (not SE(3)'s screw motion, whose translation curves)."""
+    rotation = a.rotation @ pin.exp3(t * pin.log3(a.rotation.T @ b.rotation))
+    return pin.SE3(rotation, (1.0 - t) * a.translation + t * b.translation)
+
+
 def yaw_of(rotation: np.ndarray) -> float:
     """Yaw (rotation about world z) of a rotation matrix."""
     return float(np.arctan2(rotation[1, 0], rotation[0, 0]))

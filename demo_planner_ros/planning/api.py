@@ -125,13 +125,15 @@ _POSITIVE = (0.0, math.inf, True)
 RANGES: dict[str, tuple[float, float, bool]] = {
     **dict.fromkeys(("search.follow_probability", "search.eta_sample_tree", "search.seed_ik_from_start",
                      "search.seed_ik_from_nodes", "search.start_branch", "search.sample_start_branch",
-                     "search.anchor_growth", "reachability.time_share"), _PROBABILITY),
+                     "search.anchor_growth", "reachability.time_share", "sampling.transit_probability"),
+                    _PROBABILITY),
     **dict.fromkeys(("sampling.translation_sigma", "search.single_tree_state_weight", "search.seed_noise",
-                     "shortcut.attempts"), _NON_NEGATIVE),
+                     "shortcut.attempts", "sampling.transit_translation_sigma"), _NON_NEGATIVE),
     **dict.fromkeys(("search.extend_step", "search.resolution", "timing.sample_period"), _POSITIVE),
     **dict.fromkeys(("ik.stall_window", "sampling.ik_stall_window", "ik.memo_size"), (0, math.inf, False)),
     "ik.stall_ratio": (0.0, 1.0, True),
-    **dict.fromkeys(("sampling.rotation_sigma", "sampling.retry_rotation_sigma"), (0.0, math.pi, False)),
+    **dict.fromkeys(("sampling.rotation_sigma", "sampling.retry_rotation_sigma", "sampling.transit_rotation_sigma"),
+                    (0.0, math.pi, False)),
     "reachability.attempts": (1, math.inf, False),
 }
 CHOICES: dict[str, tuple[str, ...]] = {

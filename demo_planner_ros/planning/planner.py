@@ -17,7 +17,7 @@ from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify,
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.reachability import check_reachability
 from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress
-from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, UniformSampler
+from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, UniformSampler, hand_paths
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import time_parameterize
 from demo_planner_ros.planning.transitions import TransitionSampler
@@ -41,11 +41,13 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     ik = InverseKinematics(robot, config.ik)
     uniform = UniformSampler(robot, scene.start_configuration(), config.search.sample_start_branch)
     guided = planner.guided_sampling
+    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
     if guided:
-        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling)
+        q_start = scene.start_configuration()
+        paths = hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
+        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
     else:
         sampler = uniform
-    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
     rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
                        tracking_ik=InverseKinematics(robot, sampler.ik.params) if guided else None)
     outcome = PlanOutcome(False, "", planner.name, warnings=list(problem.warnings))

@@ -15,8 +15,8 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import perturb_pose, se3_from_xyzquat
-from demo_planner_ros.planning.graph import State
+from demo_planner_ros.geometry import interpolate_pose, perturb_pose, se3_from_xyzquat
+from demo_planner_ros.planning.graph import ConstraintGraph, State, Transition
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.robots import Robot
 
@@ -71,14 +71,50 @@ class GuidedSamplingParams:
     # 0.63x / 0.46x with 0.7, 0.56x / 1.08x with 0.35; Panda and UR5 shelf_2 / shelf_3 0.81-0.92x,
     # median time 0.89-1.11x (docs/results/bench_13_retry).
     retry_rotation_sigma: float = 0.7
+    # Probability that a placement-state target is a hand-path target: the gripper somewhere on the
+    # straight line from where the hand last let go (a release's contact, or the start) to where it
+    # next takes hold (the next pick's contact, or back to the start), perturbed, by IK from the
+    # node nearest it. The demonstration fixes those contacts; between them the arm moves without
+    # an object, and in a shelf it has to back out of a compartment first, which uniform targets
+    # rarely ask of it (the iiwa's shelf_3 runs that wait in placement_1, docs/results/bench_13_vturn).
+    transit_probability: float = 0.0
+    transit_translation_sigma: float = 0.05   # m
+    transit_rotation_sigma: float = 0.2       # rad
+
+
+@dataclass(frozen=True)
+class HandPath:
+    """Where the empty gripper comes from (`starts`) and goes to (`ends`) in one placement stage:
+    the contacts of the releases into it and of the grasps out of it (one per handle), or the
+    start configuration's gripper pose before the first pick and after the last release."""
+
+    starts: tuple[pin.SE3, ...]
+    ends: tuple[pin.SE3, ...]
+
+
+def hand_paths(graph: ConstraintGraph, contact_pose: Callable[[Transition], pin.SE3],
+               start_gripper: pin.SE3) -> list[HandPath]:
+    """One `HandPath` per placement stage of the graph."""
+    releases: dict[int, list[pin.SE3]] = {}
+    grasps: dict[int, list[pin.SE3]] = {}
+    for transition in graph.transitions:
+        if transition.kind == "release":
+            releases.setdefault(transition.step + 1, []).append(contact_pose(transition))
+        else:
+            grasps.setdefault(transition.step, []).append(contact_pose(transition))
+    return [HandPath(tuple(releases.get(p.step, [start_gripper])), tuple(grasps.get(p.step, [start_gripper])))
+            for p in graph.placements]
 
 
 class DemonstrationGuidedSampler:
     """Grasp-state targets near the demonstrated in-hand poses of each pick."""
 
     def __init__(self, uniform: UniformSampler, ik: InverseKinematics,
-                 in_hand_poses: list[np.ndarray], params: GuidedSamplingParams | None = None):
-        """in_hand_poses[j]: (k, 7) world poses x y z qx qy qz qw of the object held in pick j."""
+                 in_hand_poses: list[np.ndarray], params: GuidedSamplingParams | None = None,
+                 hand_paths: list[HandPath] | None = None):
+        """in_hand_poses[j]: (k, 7) world poses x y z qx qy qz qw of the object held in pick j.
+        hand_paths[k]: where the gripper comes from and goes to in placement stage k (`hand_paths`),
+        for the transit targets."""
         self.uniform = uniform
         self.params = params or GuidedSamplingParams()
         self.ik = InverseKinematics(ik.robot, replace(
@@ -89,8 +125,10 @@ class DemonstrationGuidedSampler:
         # Object travel along each demonstrated carry, from its first in-hand pose.
         self._arc_length = [np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))]
                             if len(p) else np.zeros(0) for p in self.in_hand_poses]
+        self.hand_paths = hand_paths
         self.guided = 0
         self.fallbacks = 0
+        self.transits = 0
 
     def _carry(self, state: State) -> np.ndarray | None:
         """The demonstrated in-hand poses of the grasp state's pick, None when there are none."""
@@ -131,7 +169,22 @@ class DemonstrationGuidedSampler:
                     self.uniform.robot.open_fingers(q)
                     return q
             self.fallbacks += 1
+        elif self.hand_paths and self.params.transit_probability and rng.random() < self.params.transit_probability:
+            q = self._transit_target(state, rng, seed_for)
+            if q is not None:
+                self.transits += 1
+                self.uniform.robot.open_fingers(q)
+                return q
         return self.uniform.sample(state, rng)
+
+    def _transit_target(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None) -> np.ndarray | None:
+        path = self.hand_paths[state.step]
+        start = path.starts[rng.integers(len(path.starts))]
+        end = path.ends[rng.integers(len(path.ends))]
+        gripper = perturb_pose(interpolate_pose(start, end, rng.random()), rng,
+                               self.params.transit_translation_sigma, self.params.transit_rotation_sigma)
+        seed = seed_for(state, gripper) if seed_for is not None else None
+        return self.ik.solve(gripper, rng, seed_q=seed, restarts=0 if seed is not None else 1)
 
     def _grasp_at(self, state: State, object_pose: pin.SE3, rng: np.random.Generator,
                   seed_for: SeedFor | None) -> np.ndarray | None:
