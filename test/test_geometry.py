@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import quaternion_angles, se3_of_xyzquat, slerp_xyzw, xyzquat_from_se3
+from demo_planner_ros.geometry import interpolate_pose, quaternion_angles, se3_of_xyzquat, slerp_xyzw, xyzquat_from_se3
 
 
 def _random_poses(count: int, seed: int) -> list[pin.SE3]:
@@ -52,3 +52,13 @@ def test_se3_of_xyzquat_normalizes_the_quaternion():
     v = xyzquat_from_se3(pose)
     v[3:] *= 1.5
     assert se3_of_xyzquat(v).isApprox(pose, 1e-12)
+
+
+def test_interpolate_pose_runs_the_straight_line_and_the_shortest_arc():
+    a = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.2])), np.array([0.0, 0.0, 0.0]))
+    b = pin.SE3(pin.exp3(np.array([0.0, 0.0, 1.4])), np.array([1.0, 2.0, -1.0]))
+    assert interpolate_pose(a, b, 0.0).isApprox(a)
+    assert interpolate_pose(a, b, 1.0).isApprox(b)
+    middle = interpolate_pose(a, b, 0.25)
+    np.testing.assert_allclose(middle.translation, [0.25, 0.5, -0.25])     # a screw motion would curve
+    np.testing.assert_allclose(pin.log3(middle.rotation), [0.0, 0.0, 0.5])

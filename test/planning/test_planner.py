@@ -19,8 +19,14 @@ from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
 from demo_planner_ros.planning.rrt import RrtParams
-from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, GuidedSamplingParams, UniformSampler
+from demo_planner_ros.planning.samplers import (
+    DemonstrationGuidedSampler,
+    GuidedSamplingParams,
+    UniformSampler,
+    hand_paths,
+)
 from demo_planner_ros.planning.termination import CancelToken
+from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.planning.validation import validate_path
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
@@ -399,3 +405,41 @@ def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_
     at_entrance = [p for p in held if np.linalg.norm(p.translation - demonstrated.translation) < 0.01]
     assert len(at_entrance) >= turned.guided            # the guided ones hold the box where it was shown
     assert all(np.linalg.norm(pin.log3(demonstrated.rotation.T @ p.rotation)) > 0.05 for p in at_entrance)
+
+
+def test_hand_paths_run_from_the_last_release_to_the_next_grasp_and_transit_targets_follow_them():
+    """shelf_3, Panda pose 0: stage 0 starts at the start's gripper, stage 1 goes from the cracker
+    box's release contacts to the mustard bottle's grasp contacts, the last stage back to the start;
+    a transit target puts the gripper near one of those segments."""
+    scene = Scene(load_task("shelf_3"), "panda", 0)
+    problem = build_problem(scene, load_demonstration(None, scene))
+    graph = ConstraintGraph(scene, problem.picks)
+    transitions = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=0.03)
+    q_start = scene.start_configuration()
+    start_gripper = scene.robot.gripper_pose(q_start)
+    paths = hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), start_gripper)
+    assert len(paths) == len(graph.placements) == 4
+    assert [p.isApprox(start_gripper) for p in paths[0].starts] == [True]
+    assert [p.isApprox(start_gripper) for p in paths[3].ends] == [True]
+    releases = [transitions.contact_pose(t, q_start) for t in graph.transitions if t.kind == "release" and t.step == 0]
+    grasps = [transitions.contact_pose(t, q_start) for t in graph.transitions if t.kind == "grasp" and t.step == 1]
+    assert len(paths[1].starts) == len(releases) == len(graph.grasps[0])
+    assert all(p.isApprox(r) for p, r in zip(paths[1].starts, releases))
+    assert all(p.isApprox(g) for p, g in zip(paths[1].ends, grasps))
+
+    params = GuidedSamplingParams(transit_probability=1.0, transit_translation_sigma=0.0, transit_rotation_sigma=0.0)
+    sampler = DemonstrationGuidedSampler(UniformSampler(scene.robot), InverseKinematics(scene.robot),
+                                         problem.in_hand_poses, params, paths)
+    rng = np.random.default_rng(0)
+    placement_1 = graph.placements[1]
+    targets = [sampler.sample(placement_1, rng) for _ in range(40)]
+    assert sampler.transits >= 10
+    segments = [(a.translation, b.translation) for a in paths[1].starts for b in paths[1].ends]
+
+    def off_segments(x: np.ndarray) -> float:
+        return min(np.linalg.norm(x - (a + np.clip(np.dot(x - a, b - a) / np.dot(b - a, b - a), 0, 1) * (b - a)))
+                   for a, b in segments)
+
+    off = sorted(off_segments(scene.robot.gripper_pose(q).translation) for q in targets)
+    assert off[sampler.transits - 1] < 0.01          # IK's 5 mm tolerance, no noise
+    assert off[-1] > 0.05                            # the others are uniform
