@@ -43,8 +43,11 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     guided = planner.guided_sampling
     transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
     if guided:
+        # A mobile robot's contacts on its tray move with its base: a line between where they are at
+        # the start is no guide, so the transit targets are for fixed arms.
         q_start = scene.start_configuration()
-        paths = hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
+        paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
+                 if scene.base_q_indices.size == 0 else None)
         sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
     else:
         sampler = uniform

@@ -77,7 +77,11 @@ class GuidedSamplingParams:
     # node nearest it. The demonstration fixes those contacts; between them the arm moves without
     # an object, and in a shelf it has to back out of a compartment first, which uniform targets
     # rarely ask of it (the iiwa's shelf_3 runs that wait in placement_1, docs/results/bench_13_vturn).
-    transit_probability: float = 0.0
+    # Fixed arms only (planner.plan_problem). 0.3 against 0, side by side, bundled shelf_2 / shelf_3,
+    # poses 0-4: iiwa (seeds 1-8) geometric mean iterations 0.93 / 0.66 (log s.e. 0.14 / 0.17),
+    # median time 0.87 / 0.85x, shelf_3 p90 14.2 -> 10.5 s; Panda and UR5 (seeds 6-13) 0.76-1.02,
+    # median time 0.89-1.04x; every run solved (docs/results/transit).
+    transit_probability: float = 0.3
     transit_translation_sigma: float = 0.05   # m
     transit_rotation_sigma: float = 0.2       # rad
 
