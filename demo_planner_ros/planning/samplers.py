@@ -3,7 +3,9 @@
 `UniformSampler`: joint limits, fingers open (the `keypoint` planner and every placement state).
 `DemonstrationGuidedSampler`: in a grasp state, inverse kinematics of the gripper onto the handle of
 the object at a demonstrated in-hand pose perturbed by Gaussian noise on SE(3) (the thesis's extension);
-when that IK fails, once more with the object turned (`retry_rotation_sigma`), then uniform.
+when that IK fails, once more with the object turned (`retry_rotation_sigma`), then uniform. In a
+placement state, part of its targets put the empty gripper on the way from the last release's contact
+to the next grasp's (`transit_probability`, `HandPath`), the others are uniform.
 """
 
 from __future__ import annotations
@@ -111,7 +113,8 @@ def hand_paths(graph: ConstraintGraph, contact_pose: Callable[[Transition], pin.
 
 
 class DemonstrationGuidedSampler:
-    """Grasp-state targets near the demonstrated in-hand poses of each pick."""
+    """Grasp-state targets near the demonstrated in-hand poses of each pick; placement-state targets
+    on the hand's way between the demonstration's contacts (`hand_paths`) or uniform."""
 
     def __init__(self, uniform: UniformSampler, ik: InverseKinematics,
                  in_hand_poses: list[np.ndarray], params: GuidedSamplingParams | None = None,
