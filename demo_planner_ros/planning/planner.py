@@ -39,13 +39,13 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     graph = ConstraintGraph(scene, problem.picks)
     robot = scene.robot
     ik = InverseKinematics(robot, config.ik)
-    uniform = UniformSampler(robot, scene.start_configuration(), config.search.sample_start_branch)
+    q_start = scene.start_configuration()
+    uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
     guided = planner.guided_sampling
     transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
     if guided:
         # A mobile robot's contacts on its tray move with its base: a line between where they are at
         # the start is no guide, so the transit targets are for fixed arms.
-        q_start = scene.start_configuration()
         paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
                  if scene.base_q_indices.size == 0 else None)
         sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
