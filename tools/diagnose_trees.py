@@ -20,6 +20,7 @@ import sys
 from collections import defaultdict
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from demo_planner_ros.planning import planner as planner_module
 from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, parse_overrides, plan
@@ -47,15 +48,13 @@ class InstrumentedRRT(MultiTreeRRT):
         of_start = [s for s in range(len(self.graph.states)) if start in forest._state_roots[s]]
         of_goal = [s for s in range(len(self.graph.states)) if goal in forest._state_roots[s]]
         gaps = {}
+        # Called while the search runs, so the two trees are distinct: one KD-tree query per shared
+        # state (a Python loop over node pairs made a 23 000-iteration run take 120 s).
         for state in set(of_start) & set(of_goal):
-            if start == goal:
-                gaps[state] = 0.0
-                continue
             nodes = forest._by_state[state]
             q = nodes.q[:nodes.count]
             roots = forest.roots_of(nodes.ids[:nodes.count])
-            a, b = q[roots == start], q[roots == goal]
-            gaps[state] = float(min(np.linalg.norm(b - x, axis=1).min() for x in a))
+            gaps[state] = float(cKDTree(q[roots == goal]).query(q[roots == start])[0].min())
         return of_start, of_goal, gaps
 
     def add_transition_tree(self, sample) -> None:
