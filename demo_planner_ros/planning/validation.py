@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
+from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.placement import placement_error, support_set
@@ -80,8 +80,20 @@ def _log6_norm(a: pin.SE3, b: pin.SE3) -> float:
 def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[list[list[pin.SE3]] | None, str | None]:
     """(object poses per waypoint, None), or (None, why the waypoints cannot be read: wrong sizes,
     NaN, non-unit quaternions)."""
+    waypoints = path.waypoints
+    if all(w.q.shape == (nq,) and w.objects.shape == (n_objects, 7) for w in waypoints):
+        q = np.stack([w.q for w in waypoints])
+        objects = np.stack([w.objects for w in waypoints])
+        norms = np.linalg.norm(objects[:, :, 3:], axis=2)
+        if np.all(np.isfinite(q)) and np.all(np.isfinite(objects)) and \
+                np.all(np.abs(norms - 1.0) <= QUAT_NORM_TOLERANCE):
+            # All good, checked at once: the poses as `se3_from_xyzquat` makes them, without its
+            # per-pose checks (a 640-waypoint path: 0.10 s of a 0.55 s validation).
+            quats = objects[:, :, 3:] / norms[:, :, None]
+            return [[pin.SE3(pin.Quaternion(x[3], x[0], x[1], x[2]).toRotationMatrix(), p)
+                     for x, p in zip(qk, ok[:, :3])] for qk, ok in zip(quats, objects)], None
     poses = []
-    for k, w in enumerate(path.waypoints):
+    for k, w in enumerate(waypoints):
         q, objects = w.q, w.objects
         if q.shape != (nq,):
             return None, f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
@@ -154,7 +166,10 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
     object_ids = list(path.object_ids)   # == scene.object_ids, which builds a new list per call
-    placed = _placed_flags(scene, path, q, poses, p, problems)
+    # The raw pose values, (waypoints, objects, 7): bit-equal values are one pose, which spares
+    # the per-pose work for resting objects (they keep their values over many waypoints).
+    raw = np.stack([w.objects for w in path.waypoints])
+    placed = _placed_flags(scene, path, q, raw, poses, p, problems)
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
     for k in range(last):
@@ -163,7 +178,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             break
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
         held0 = w0.held
-        _check_placed_motion(scene, object_ids, poses, q, placed, k, {held0, w1.held}, p, problems)
+        _check_placed_motion(scene, object_ids, raw, poses, q, placed, k, {held0, w1.held}, p, problems)
         if w0.state != w1.state:
             if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
@@ -176,8 +191,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
         # One model per state and resting poses (the held object's moves with the gripper); objects
         # riding on a moving base need another model than parked ones.
-        key = (w0.state, tuple(tuple(np.round(pin.SE3ToXYZQUAT(x), 6)) for oid, x in
-                                  zip(object_ids, poses[k]) if oid != held0),
+        key = (w0.state, np.round(raw[k][[oid != held0 for oid in object_ids]], 6).tobytes(),
                tuple(pl.support for pl in placements.values()))
         checker = checkers.get(key)
         if checker is None:
@@ -208,8 +222,8 @@ def _grasp_of(scene: Scene, waypoint: PathPoint) -> Grasp | None:
     return Grasp(held, usable[handle]) if handle in usable else None
 
 
-def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: list[list[pin.SE3]],
-                  p: ValidationParams, problems: list[str]) -> np.ndarray:
+def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.ndarray,
+                  poses: list[list[pin.SE3]], p: ValidationParams, problems: list[str]) -> np.ndarray:
     """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
     every object grasped or placed (one problem per object and run of consecutive waypoints)."""
     fixed_supports = support_set({k: v for k, v in scene.support_surfaces().items() if k != ROBOT_PLATFORM})
@@ -233,7 +247,7 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
                     failing.setdefault(oid, []).append((k, f"held object {oid} is not grasped: the gripper is "
                                                            f"{error:.2e} (|log6|) from handle {handle_name}"))
                 continue
-            key = (oid, tuple(pin.SE3ToXYZQUAT(poses[k][i])), tuple(q[k][scene.base_q_indices]))
+            key = (i, raw[k, i].tobytes(), q[k][scene.base_q_indices].tobytes())
             if key not in known:
                 known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
             match = known[key]
@@ -256,12 +270,13 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, poses: li
     return placed
 
 
-def _check_placed_motion(scene: Scene, object_ids: list[str], poses: list[list[pin.SE3]], q: np.ndarray,
-                         placed: np.ndarray, k: int, held: set, p: ValidationParams, problems: list[str]) -> None:
+def _check_placed_motion(scene: Scene, object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],
+                         q: np.ndarray, placed: np.ndarray, k: int, held: set, p: ValidationParams,
+                         problems: list[str]) -> None:
     """Rule 6: an object placed at waypoints k and k+1, not held in either, does not move (objects on
     the mobile robot's platform: relative to the platform)."""
     for i, oid in enumerate(object_ids):
-        if oid in held or not (placed[k, i] and placed[k + 1, i]):
+        if oid in held or not (placed[k, i] and placed[k + 1, i]) or np.array_equal(raw[k, i], raw[k + 1, i]):
             continue
         motion = _log6_norm(poses[k][i], poses[k + 1][i])
         if motion > p.motion_tolerance and not _on_platform(scene, poses[k][i], poses[k + 1][i], q[k], q[k + 1],

@@ -150,6 +150,12 @@ def test_nan_waypoint_and_bad_resolution_are_clear_errors(planned, tmp_path, cap
     file.write_text(json.dumps(path.to_json()))
     assert cli_main(["validate", str(file)]) == 1
     assert "waypoint 5: q has non-finite values (NaN or infinity)" in capsys.readouterr().out
+    path = _copy(planned)
+    objects = path.waypoints[7].objects.copy()
+    objects[0, 3:] *= 1.5                   # a quaternion of norm 1.5 (the others are unit)
+    path.waypoints[7] = dataclasses.replace(path.waypoints[7], objects=objects)
+    problems = validate_path(path).problems
+    assert problems == [f"waypoint 7: object {path.object_ids[0]}: quaternion norm 1.5000 is not 1 (tolerance 0.01)"]
     good = tmp_path / "good.json"
     planned.save(good)
     with pytest.raises(SystemExit) as stop:   # argparse refuses it, naming the flag
