@@ -2,14 +2,12 @@
 """Which handles can do a whole pick? Per base pose and handle of pick J: how many of N IK attempts
 find a collision-free grasp at the pick's placement and at its release placement, and, with
 `--slide DX,DY,DZ`, how many of the grasps at one end (`--slide-at`, the release by default) can
-slide the object straight by that vector (world frame, tracked in 5 mm IK steps) without collision.
-A handle that cannot grasp at both ends cannot do the pick without a regrasp the demonstration does
-not have.
+slide the object straight by that vector (world frame) without collision, as `sample-poses`' passage
+check does (`base_poses.slides_out`). A handle that cannot grasp at both ends cannot do the pick
+without a regrasp the demonstration does not have.
 
     .venv/bin/python tools/handle_ends.py --task gtamp_tunnel_0 --robot iiwa --poses 0-9 --pick 0 \
-        --slide 0.12,0,0
-
-The sliding end is taken 3 mm above its placement (the benchmark's placements touch their support).
+        --slide 0.145,0,0
 """
 
 from __future__ import annotations
@@ -18,18 +16,14 @@ import argparse
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from demo_planner_ros.benchmark.runner import parse_int_set
+from demo_planner_ros.planning.base_poses import slides_out
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.tracking import TrackingParams, track
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 
-SLIDE_STEP = 0.005      # m per tracked IK step
-SLIDE_LIFT = 0.003      # m above the release placement before sliding
-SLIDE_RESOLUTION = 0.01  # rad per joint between collision-checked configurations
 DISTINCT_TOLERANCE = 0.1  # rad on some joint: two grasps farther apart are distinct (another IK branch)
 
 
@@ -70,17 +64,9 @@ def handle_ends(task_name: str, robot: str, pose: int, pick: int, attempts: int,
                                  for _ in range(attempts)) if q is not None]
             row.grasps[end_name] = found
             if slide is not None and end_name == slide_at:
-                row.slid = sum(_slides(q, object_pose, handle, slide, ik, checker, rng) for q in found)
+                row.slid = sum(slides_out(q, object_pose, handle, slide, ik, checker, rng) for q in found)
         rows.append(row)
     return rows
-
-
-def _slides(q, object_pose: pin.SE3, handle: pin.SE3, slide: np.ndarray, ik, checker, rng) -> bool:
-    steps = max(1, int(np.ceil(np.linalg.norm(slide) / SLIDE_STEP)))
-    lifted = object_pose.translation + np.array([0.0, 0.0, SLIDE_LIFT])
-    end = pin.SE3(object_pose.rotation, lifted + slide)
-    params = TrackingParams(translation_step=SLIDE_STEP, max_steps=steps, max_joint_jump=0.15)
-    return len(track(q, end * handle, ik, checker, rng, SLIDE_RESOLUTION, params)) == steps
 
 
 def main(argv: list[str] | None = None) -> int:

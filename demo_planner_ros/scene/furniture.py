@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.geometry import points_in_polygon_2d, polygon_normal, se3_from_matrix, yaw_of
-from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Shape
+from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Passage, Shape
 
 LEG_SIDE = 0.05
 DESK_THICKNESS = 0.03
@@ -114,7 +114,8 @@ def tunnel(name: str, pose: pin.SE3 | np.ndarray, lengths: Sequence[float],
         _box("right_sideB", (w, TUNNEL_WALL_SPAN, TUNNEL_WALL_SPAN), (0, -(b / 2 + half_span), c / 2), pose),
         _box("top_sideB", (w, b, half_span - c), (0, 0, (half_span + c) / 2), pose),
     )
-    return FurniturePiece(name, "tunnel", pose, shapes, (), TUNNEL_BLOCKING_WALLS)
+    opening = Passage(pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, c / 2])), (max(a, w) / 2, b / 2, c / 2))
+    return FurniturePiece(name, "tunnel", pose, shapes, (), TUNNEL_BLOCKING_WALLS, opening)
 
 
 def _height_at(polygon: np.ndarray, x: float, y: float) -> float | None:

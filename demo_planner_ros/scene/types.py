@@ -92,11 +92,25 @@ class ObjectType:
 
 
 @dataclass(frozen=True)
+class Passage:
+    """An opening a carried object can only cross one way: along the x axis of `frame` (world),
+    through |y| <= half_extents[1] and |z| <= half_extents[2], in a slab |x| <= half_extents[0]
+    closed everywhere else (the tunnel's blocking walls)."""
+
+    frame: pin.SE3
+    half_extents: tuple[float, float, float]
+
+    def contains(self, point: np.ndarray) -> bool:
+        local = self.frame.actInv(np.asarray(point, dtype=float))
+        return bool(np.all(np.abs(local) <= np.asarray(self.half_extents)))
+
+
+@dataclass(frozen=True)
 class FurniturePiece:
     """A fixed piece of the world: shapes and support surfaces, both in the world frame.
 
     `robot_ignored` lists names of shapes the robot never collides with (the tunnel's invisible
-    blocking walls, which only stop carried objects).
+    blocking walls, which only stop carried objects); `passage`, the opening they leave.
     """
 
     name: str
@@ -105,3 +119,4 @@ class FurniturePiece:
     shapes: tuple[Shape, ...]
     surfaces: tuple[ContactSurface, ...]
     robot_ignored: frozenset[str] = frozenset()
+    passage: Passage | None = None

@@ -204,6 +204,13 @@ def test_tunnel_passage_is_free_and_walls_block_elsewhere():
     for s in tn.shapes:
         hit |= _inside_box(s, world)
     assert hit.all()
+    # Its passage is the opening: the free samples above are in it (the slab is the B walls' 0.1 m),
+    # the blocked points are not, and its axis is the tunnel's x.
+    inside = rng.uniform([-w / 2, -b / 2, 0], [w / 2, b / 2, c], (200, 3))
+    assert all(tn.passage.contains(pose.act(p)) for p in inside)
+    assert not any(tn.passage.contains(pose.act(p)) for p in blocked)
+    assert not tn.passage.contains(pose.act(np.array([w / 2 + 0.01, 0.0, c / 2])))
+    assert np.allclose(tn.passage.frame.rotation[:, 0], pose.rotation[:, 0])
     top = next(s for s in tn.shapes if s.name == "top_side")
     assert top.size == pytest.approx((a, b + 2 * t, t))
     assert top.placement.translation[2] == pytest.approx(0.75 + c + t / 2)
