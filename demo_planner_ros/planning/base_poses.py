@@ -95,10 +95,8 @@ def passage_exits(graph: ConstraintGraph, pick: int) -> dict[str, np.ndarray]:
     vector that slides it out along the passage's axis, towards the side of the other end, until
     the object's bounding sphere clears the passage's slab."""
     scene = graph.scene
-    obj = graph.picked_object(pick)
-    radius = float(np.linalg.norm(scene.object_types[obj].half_extents))
-    ends = {"pick": scene.object_pose(scene.stages[pick][obj]).translation,
-            "release": scene.object_pose(scene.stages[pick + 1][obj]).translation}
+    radius = float(np.linalg.norm(scene.object_types[graph.picked_object(pick)].half_extents))
+    ends = {end: pose.translation for end, pose in _pick_ends(graph, pick).items()}
     exits = {}
     for piece in scene.furniture:
         passage = piece.passage
@@ -112,6 +110,13 @@ def passage_exits(graph: ConstraintGraph, pick: int) -> dict[str, np.ndarray]:
             distance = passage.half_extents[0] - side * x + radius
             exits[end] = side * distance * passage.frame.rotation[:, 0]
     return exits
+
+
+def _pick_ends(graph: ConstraintGraph, pick: int) -> dict[str, pin.SE3]:
+    """Where the pick's object rests before ("pick") and after ("release") it."""
+    scene, obj = graph.scene, graph.picked_object(pick)
+    return {"pick": scene.object_pose(scene.stages[pick][obj]),
+            "release": scene.object_pose(scene.stages[pick + 1][obj])}
 
 
 def slides_out(q: np.ndarray, object_pose: pin.SE3, handle: pin.SE3, slide: np.ndarray, ik: InverseKinematics,
@@ -129,10 +134,7 @@ def passage_handle(graph: ConstraintGraph, pick: int, ik: InverseKinematics, rng
                    attempts: int) -> tuple[str | None, str]:
     """(a handle that grasps the pick's object collision-free at both ends and, from each end in a
     passage, slides it out, "") or (None, why none does), `attempts` IK tries per handle and end."""
-    scene = graph.scene
-    obj = graph.picked_object(pick)
-    ends = {"pick": scene.object_pose(scene.stages[pick][obj]),
-            "release": scene.object_pose(scene.stages[pick + 1][obj])}
+    ends = _pick_ends(graph, pick)
     exits = passage_exits(graph, pick)
     for state in graph.grasps[pick]:
         checker = graph.checker(state)
@@ -140,8 +142,8 @@ def passage_handle(graph: ConstraintGraph, pick: int, ik: InverseKinematics, rng
         if all(_grasp_at_end(ends[end], handle, exits.get(end), ik, checker, rng, attempts) for end in ends):
             return state.grasp.handle.name, ""
     out = ", ".join(f"{end} towards {np.array2string(v, precision=2)} m" for end, v in exits.items())
-    return None, (f"pick {pick} ({obj}): no handle grasps it at both ends and slides it out of the passage "
-                  f"({out}) in {attempts} IK attempts per handle and end")
+    return None, (f"pick {pick} ({graph.picked_object(pick)}): no handle grasps it at both ends and slides it "
+                  f"out of the passage ({out}) in {attempts} IK attempts per handle and end")
 
 
 def _grasp_at_end(object_pose: pin.SE3, handle: pin.SE3, slide: np.ndarray | None, ik: InverseKinematics,
