@@ -118,9 +118,9 @@ class DemonstrationGuidedSampler:
 
     def __init__(self, uniform: UniformSampler, ik: InverseKinematics,
                  in_hand_poses: list[np.ndarray], params: GuidedSamplingParams | None = None,
-                 hand_paths: list[HandPath] | None = None):
+                 transit_paths: list[HandPath] | None = None):
         """in_hand_poses[j]: (k, 7) world poses x y z qx qy qz qw of the object held in pick j.
-        hand_paths[k]: where the gripper comes from and goes to in placement stage k (`hand_paths`),
+        transit_paths[k]: where the gripper comes from and goes to in placement stage k (`hand_paths`),
         for the transit targets."""
         self.uniform = uniform
         self.params = params or GuidedSamplingParams()
@@ -132,7 +132,7 @@ class DemonstrationGuidedSampler:
         # Object travel along each demonstrated carry, from its first in-hand pose.
         self._arc_length = [np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))]
                             if len(p) else np.zeros(0) for p in self.in_hand_poses]
-        self.hand_paths = hand_paths
+        self.transit_paths = transit_paths
         self.guided = 0
         self.fallbacks = 0
         self.transits = 0
@@ -176,7 +176,7 @@ class DemonstrationGuidedSampler:
                     self.uniform.robot.open_fingers(q)
                     return q
             self.fallbacks += 1
-        elif self.hand_paths and self.params.transit_probability and rng.random() < self.params.transit_probability:
+        elif self.transit_paths and self.params.transit_probability and rng.random() < self.params.transit_probability:
             q = self._transit_target(state, rng, seed_for)
             if q is not None:
                 self.transits += 1
@@ -185,7 +185,7 @@ class DemonstrationGuidedSampler:
         return self.uniform.sample(state, rng)
 
     def _transit_target(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None) -> np.ndarray | None:
-        path = self.hand_paths[state.step]
+        path = self.transit_paths[state.step]
         start = path.starts[rng.integers(len(path.starts))]
         end = path.ends[rng.integers(len(path.ends))]
         gripper = perturb_pose(interpolate_pose(start, end, rng.random()), rng,
