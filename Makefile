@@ -100,8 +100,9 @@ bench-overhead: setup
 
 # The thesis's protocol on the five real recordings (resumable: a sweep stopped midway goes on where
 # it was). GTAMP_WORKERS runs in parallel (2 cores here). docs/results/gtamp holds the complete sweep
-# at the planner defaults of 2026-12-16; the one at today's defaults goes on in GTAMP_OUT.
-GTAMP_OUT ?= docs/results/gtamp_2026_12_20
+# at the planner defaults of 2026-12-16, docs/results/gtamp_2026_12_20 the one of 2026-12-20; GTAMP_OUT
+# holds today's (each cell from its newest sweep: nothing left to run there but the report).
+GTAMP_OUT ?= docs/results/gtamp_2026_12_21
 GTAMP_WORKERS ?= 2
 bench-gtamp: setup
 	"$(VENV)/bin/demo-planner" bench --out "$(GTAMP_OUT)" --resume --workers $(GTAMP_WORKERS) \
