@@ -93,9 +93,9 @@ class ObjectType:
 
 @dataclass(frozen=True)
 class Passage:
-    """An opening a carried object can only cross one way: along the x axis of `frame` (world),
-    through |y| <= half_extents[1] and |z| <= half_extents[2], in a slab |x| <= half_extents[0]
-    closed everywhere else (the tunnel's blocking walls)."""
+    """The one opening of a slab |x| <= half_extents[0] (in `frame`, world) that carried objects
+    cannot cross elsewhere (the tunnel's blocking walls): |y| <= half_extents[1], |z| <=
+    half_extents[2]. An object crosses it along the frame's x axis."""
 
     frame: pin.SE3
     half_extents: tuple[float, float, float]
