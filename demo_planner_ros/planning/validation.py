@@ -77,9 +77,10 @@ def _log6_norm(a: pin.SE3, b: pin.SE3) -> float:
     return float(np.linalg.norm(pin.log6(a.inverse() * b).vector))
 
 
-def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[list[list[pin.SE3]] | None, str | None]:
-    """(object poses per waypoint, None), or (None, why the waypoints cannot be read: wrong sizes,
-    NaN, non-unit quaternions)."""
+def _read_waypoints(path: ManipulationPath, nq: int,
+                    n_objects: int) -> tuple[list[list[pin.SE3]] | None, np.ndarray | None, str | None]:
+    """(object poses per waypoint, their raw values (waypoints, objects, 7), None), or (None, None,
+    why the waypoints cannot be read: wrong sizes, NaN, non-unit quaternions)."""
     waypoints = path.waypoints
     if all(w.q.shape == (nq,) and w.objects.shape == (n_objects, 7) for w in waypoints):
         q = np.stack([w.q for w in waypoints])
@@ -91,22 +92,22 @@ def _read_waypoints(path: ManipulationPath, nq: int, n_objects: int) -> tuple[li
             # per-pose checks (a 640-waypoint path: 0.10 s of a 0.55 s validation).
             quats = objects[:, :, 3:] / norms[:, :, None]
             return [[pin.SE3(pin.Quaternion(x[3], x[0], x[1], x[2]).toRotationMatrix(), p)
-                     for x, p in zip(qk, ok[:, :3])] for qk, ok in zip(quats, objects)], None
+                     for x, p in zip(qk, ok[:, :3])] for qk, ok in zip(quats, objects)], objects, None
     poses = []
     for k, w in enumerate(waypoints):
         q, objects = w.q, w.objects
         if q.shape != (nq,):
-            return None, f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
+            return None, None, f"waypoint {k}: q has {q.size} values, the robot has {nq} joints"
         if not np.all(np.isfinite(q)):
-            return None, f"waypoint {k}: q has non-finite values (NaN or infinity)"
+            return None, None, f"waypoint {k}: q has non-finite values (NaN or infinity)"
         if objects.shape != (n_objects, 7):
-            return None, f"waypoint {k}: objects must be {n_objects} poses x y z qx qy qz qw"
+            return None, None, f"waypoint {k}: objects must be {n_objects} poses x y z qx qy qz qw"
         try:
             poses.append([se3_from_xyzquat(objects[i], f"waypoint {k}: object {path.object_ids[i]}")
                           for i in range(n_objects)])
         except PoseError as exc:
-            return None, str(exc)
-    return poses, None
+            return None, None, str(exc)
+    return poses, np.stack([w.objects for w in waypoints]), None
 
 
 def validate_path(path: ManipulationPath | str | Path, params: ValidationParams | None = None,
@@ -139,7 +140,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     if len(path.waypoints) < 2:
         problems.append("path has fewer than 2 waypoints")
         return report
-    poses, malformed = _read_waypoints(path, model.nq, len(scene.object_ids))
+    # raw: the pose values, bit-equal values are one pose, which spares the per-pose work for resting
+    # objects (they keep their values over many waypoints).
+    poses, raw, malformed = _read_waypoints(path, model.nq, len(scene.object_ids))
     if malformed is not None:
         problems.append(malformed)
         return report
@@ -166,9 +169,6 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
     object_ids = list(path.object_ids)   # == scene.object_ids, which builds a new list per call
-    # The raw pose values, (waypoints, objects, 7): bit-equal values are one pose, which spares
-    # the per-pose work for resting objects (they keep their values over many waypoints).
-    raw = np.stack([w.objects for w in path.waypoints])
     placed = _placed_flags(scene, path, q, raw, poses, p, problems)
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
