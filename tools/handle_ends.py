@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from demo_planner_ros.benchmark.runner import parse_int_set
-from demo_planner_ros.planning.base_poses import slides_out
+from demo_planner_ros.planning.base_poses import pick_ends, slides_out
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
@@ -49,9 +49,7 @@ def handle_ends(task_name: str, robot: str, pose: int, pick: int, attempts: int,
     graph = ConstraintGraph(scene)
     ik = InverseKinematics(scene.robot)
     rng = np.random.default_rng(seed)
-    obj = graph.picked_object(pick)
-    ends = {"pick": scene.object_pose(scene.stages[pick][obj]),
-            "release": scene.object_pose(scene.stages[pick + 1][obj])}
+    ends = pick_ends(graph, pick)
     rows = []
     for state in graph.grasps[pick]:
         if handles and state.grasp.handle.name not in handles:

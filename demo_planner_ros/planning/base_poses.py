@@ -72,8 +72,9 @@ def check_base_pose(task: Task, robot: str, pose: pin.SE3, rng: np.random.Genera
                 return PoseCheck(False, f"pick {j} ({graph.picked_object(j)}): no handle carries it straight "
                                         f"to its release (at best {reach:.0%} of the way)")
     for j in range(graph.num_picks):
-        if passage_exits(graph, j):
-            handle, why = passage_handle(graph, j, ik, rng, attempts_per_end)
+        exits = passage_exits(graph, j)
+        if exits:
+            handle, why = passage_handle(graph, j, exits, ik, rng, attempts_per_end)
             if handle is None:
                 return PoseCheck(False, why)
     return PoseCheck(True, "ok")
@@ -96,7 +97,7 @@ def passage_exits(graph: ConstraintGraph, pick: int) -> dict[str, np.ndarray]:
     the object's bounding sphere clears the passage's slab."""
     scene = graph.scene
     radius = float(np.linalg.norm(scene.object_types[graph.picked_object(pick)].half_extents))
-    ends = {end: pose.translation for end, pose in _pick_ends(graph, pick).items()}
+    ends = {end: pose.translation for end, pose in pick_ends(graph, pick).items()}
     exits = {}
     for piece in scene.furniture:
         passage = piece.passage
@@ -112,7 +113,7 @@ def passage_exits(graph: ConstraintGraph, pick: int) -> dict[str, np.ndarray]:
     return exits
 
 
-def _pick_ends(graph: ConstraintGraph, pick: int) -> dict[str, pin.SE3]:
+def pick_ends(graph: ConstraintGraph, pick: int) -> dict[str, pin.SE3]:
     """Where the pick's object rests before ("pick") and after ("release") it."""
     scene, obj = graph.scene, graph.picked_object(pick)
     return {"pick": scene.object_pose(scene.stages[pick][obj]),
@@ -130,12 +131,12 @@ def slides_out(q: np.ndarray, object_pose: pin.SE3, handle: pin.SE3, slide: np.n
     return len(track(q, end * handle, ik, checker, rng, SLIDE_RESOLUTION, params)) == steps
 
 
-def passage_handle(graph: ConstraintGraph, pick: int, ik: InverseKinematics, rng: np.random.Generator,
-                   attempts: int) -> tuple[str | None, str]:
+def passage_handle(graph: ConstraintGraph, pick: int, exits: dict[str, np.ndarray], ik: InverseKinematics,
+                   rng: np.random.Generator, attempts: int) -> tuple[str | None, str]:
     """(a handle that grasps the pick's object collision-free at both ends and, from each end in a
-    passage, slides it out, "") or (None, why none does), `attempts` IK tries per handle and end."""
-    ends = _pick_ends(graph, pick)
-    exits = passage_exits(graph, pick)
+    passage (`exits`, from `passage_exits`), slides it out, "") or (None, why none does), `attempts`
+    IK tries per handle and end."""
+    ends = pick_ends(graph, pick)
     for state in graph.grasps[pick]:
         checker = graph.checker(state)
         handle = state.grasp.handle.placement
