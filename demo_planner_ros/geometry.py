@@ -136,9 +136,16 @@ def rotation_matrices(quats_xyzw: np.ndarray) -> np.ndarray:
 
 def nearest_rotation(m: np.ndarray) -> np.ndarray:
     """Nearest rotation (Frobenius norm) to a 3x3 matrix."""
+    return nearest_rotations(m[None])[0]
+
+
+def nearest_rotations(m: np.ndarray) -> np.ndarray:
+    """Nearest rotation (Frobenius norm) to each of (k, 3, 3) matrices."""
     u, _, vt = np.linalg.svd(m)
-    d = np.sign(np.linalg.det(u @ vt)) or 1.0
-    return u @ np.diag([1.0, 1.0, d]) @ vt
+    d = np.sign(np.linalg.det(u @ vt))
+    u = u.copy()
+    u[:, :, 2] *= np.where(d == 0.0, 1.0, d)[:, None]
+    return u @ vt
 
 
 def rotation_angles(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:

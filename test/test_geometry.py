@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.geometry import interpolate_pose, quaternion_angles, se3_of_xyzquat, slerp_xyzw, xyzquat_from_se3
+from demo_planner_ros.geometry import (
+    interpolate_pose,
+    nearest_rotation,
+    nearest_rotations,
+    quaternion_angles,
+    se3_of_xyzquat,
+    slerp_xyzw,
+    xyzquat_from_se3,
+)
 
 
 def _random_poses(count: int, seed: int) -> list[pin.SE3]:
@@ -62,3 +70,19 @@ def test_interpolate_pose_runs_the_straight_line_and_the_shortest_arc():
     middle = interpolate_pose(a, b, 0.25)
     np.testing.assert_allclose(middle.translation, [0.25, 0.5, -0.25])     # a screw motion would curve
     np.testing.assert_allclose(pin.log3(middle.rotation), [0.0, 0.0, 0.5])
+
+
+def test_nearest_rotations_are_rotations_nearest_to_noisy_and_reflected_matrices():
+    rng = np.random.default_rng(3)
+    rotations = np.array([p.rotation for p in _random_poses(30, 1)])
+    noisy = rotations + rng.normal(0.0, 0.05, rotations.shape)
+    noisy[::3] *= -1.0          # reflections (det < 0): the nearest rotation keeps det +1
+    out = nearest_rotations(noisy)
+    np.testing.assert_allclose(out @ np.transpose(out, (0, 2, 1)), np.broadcast_to(np.eye(3), out.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(out), 1.0, atol=1e-12)
+    np.testing.assert_allclose(out[1::3], rotations[1::3], atol=0.2)
+    for m, r in zip(noisy, out):
+        np.testing.assert_array_equal(nearest_rotation(m), r)
+        # No rotation is nearer in the Frobenius norm than the projection (random rotations as rivals).
+        rivals = np.array([p.rotation for p in _random_poses(20, int(rng.integers(1 << 30)))])
+        assert np.linalg.norm(m - r) <= np.linalg.norm(m - rivals, axis=(1, 2)).min() + 1e-12

@@ -27,7 +27,13 @@ import numpy as np
 import pinocchio as pin
 
 from demo_planner_ros.demonstration.model import Demonstration
-from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, nearest_rotation, rotation_angles, rotation_matrices
+from demo_planner_ros.geometry import (
+    QUAT_NORM_TOLERANCE,
+    nearest_rotation,
+    nearest_rotations,
+    rotation_angles,
+    rotation_matrices,
+)
 from demo_planner_ros.ranges import in_range, range_text
 from demo_planner_ros.scene.placement import (
     DEFAULT_GAP,
@@ -376,21 +382,33 @@ def _default_moving_supports(demo: Demonstration, object_types: Mapping[str, Obj
     return {}
 
 
+def _window_medians(values: np.ndarray, half_width: int) -> np.ndarray:
+    """Per frame j of (k, ...) values, the element-wise median over frames j - half_width ..
+    j + half_width, the window cut at both ends (one vectorized median for the frames whose window
+    is whole: a per-frame loop took 0.06 s of every plan's 0.15 s segmentation)."""
+    k = len(values)
+    out = np.empty_like(values)
+    whole = 2 * half_width + 1
+    if k >= whole:
+        windows = np.lib.stride_tricks.sliding_window_view(values, whole, axis=0)
+        out[half_width:k - half_width] = np.median(windows, axis=-1)
+    for j in [*range(min(half_width, k)), *range(max(half_width, k - half_width), k)]:
+        out[j] = np.median(values[max(0, j - half_width):j + half_width + 1], axis=0)
+    return out
+
+
 def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationParams
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Hampel filter on in-hand poses: drop frames far from the median of their neighbours."""
     k = len(frames)
     if k == 0:
         return poses, frames
-    w = params.in_hand_window
     rotations = rotation_matrices(poses[:, 3:])
-    keep = np.ones(k, dtype=bool)
-    for j in range(k):
-        lo, hi = max(0, j - w), min(k, j + w + 1)
-        t_med = np.median(poses[lo:hi, :3], axis=0)
-        r_med = nearest_rotation(np.median(rotations[lo:hi], axis=0))
-        keep[j] = (np.linalg.norm(poses[j, :3] - t_med) <= params.in_hand_max_translation
-                   and rotation_angles(r_med, rotations[j:j + 1])[0] <= params.in_hand_max_rotation)
+    t_med = _window_medians(poses[:, :3], params.in_hand_window)
+    r_med = nearest_rotations(_window_medians(rotations, params.in_hand_window))
+    angles = np.arccos(np.clip((np.einsum("kij,kij->k", r_med, rotations) - 1.0) / 2.0, -1.0, 1.0))
+    keep = ((np.linalg.norm(poses[:, :3] - t_med, axis=1) <= params.in_hand_max_translation)
+            & (angles <= params.in_hand_max_rotation))
     kept = poses[keep].copy()
     kept[kept[:, 6] < 0, 3:] *= -1.0  # one quaternion sign (w >= 0), as geometry.xyzquat_from_se3
     return kept, frames[keep]

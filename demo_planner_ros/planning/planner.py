@@ -1,6 +1,6 @@
 """The demonstration planners `demo_guided` (whole demonstration: guided targets in grasp states) and
 `keypoint` (only the demonstration's key poses: uniform targets): reachability check, multi-tree
-RRT search, fine check, shortcut, densify, time parameterization, validation. Front ends reach
+RRT search, shortcut, fine check, densify, time parameterization, validation. Front ends reach
 them through `api.plan`, which registers them.
 """
 
@@ -64,10 +64,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
         result = None
         outcome.message = infeasible
     else:
-        def fine_valid(q0: np.ndarray, q1: np.ndarray, state: int) -> bool:
-            samples = validated_samples(q0, q1, validation.max_waypoint_step, validation.resolution)
-            return graph.checker(graph.states[state]).first_invalid_index(samples) is None
-
+        fine = _FineCheck(graph, validation)
         iterations = 0
         while True:
             result = rrt.solve(termination, progress)
@@ -75,10 +72,15 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
             if not result.solved:
                 break
             # The search checks motions at `resolution`; the returned path must also pass the finer
-            # check `validate` applies. Edges that fail it are dropped and the search goes on.
-            bad = rrt.invalid_edges(fine_valid)
-            if not bad:
+            # check `validate` applies. It is made after the shortcut, which checked its own segments
+            # and leaves 21-28 % of the search's motion (shelf_2/shelf_3, Panda/UR5/iiwa, seed 1).
+            # Search edges that fail it are dropped and the search goes on.
+            short = shortcut(result.waypoints, graph, rng, config.shortcut.attempts, fine)
+            if fine.path_valid(short):
                 break
+            bad = rrt.invalid_edges(fine)
+            if not bad:
+                break   # a failing segment no search edge explains: `validate` below reports it
             outcome.warnings.append(f"{len(bad)} edge(s) failed the fine check and were replanned")
             rrt.drop_edges(bad)
         outcome.message = result.message
@@ -87,7 +89,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     outcome.planning_time = termination.elapsed()
     validation_s = 0.0
     if result is not None and result.solved:
-        _finish(outcome, graph, result.waypoints, rng, config, fine_valid)
+        _finish(outcome, graph, result.waypoints, short, config)
         started = termination.elapsed()
         _require_valid(outcome, scene, validation)
         validation_s = termination.elapsed() - started
@@ -122,10 +124,10 @@ def _require_valid(outcome: PlanOutcome, scene: Scene, params: ValidationParams)
     outcome.trajectory, outcome.steps = None, []
 
 
-def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints: list[Waypoint], rng: np.random.Generator,
-            config: PlannerConfig, fine_valid) -> None:
+def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints: list[Waypoint], short: list[Waypoint],
+            config: PlannerConfig) -> None:
+    """Fill a solved outcome from the search's waypoints and their shortcut."""
     outcome.path_length_before_shortcut = path_length([w.q for w in waypoints])
-    short = shortcut(waypoints, graph, rng, config.shortcut.attempts, fine_valid)
     outcome.path_length = path_length([w.q for w in short])
     dense = densify(short, config.validation.max_waypoint_step)
     steps = manipulation_steps(dense, graph)
@@ -135,3 +137,27 @@ def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints: list[Waypoi
     outcome.trajectory = time_parameterize(graph, short, manipulation_steps(short, graph), config.timing)
     outcome.success = True
     outcome.message = "solved"
+
+
+class _FineCheck:
+    """`validate`'s check of one motion (the samples of `path.validated_samples`) against the search's
+    collision models, remembered per segment: the shortened path's check then pays only for the
+    search edges the shortcut kept, not again for the segments the shortcut itself checked."""
+
+    def __init__(self, graph: ConstraintGraph, params: ValidationParams):
+        self._graph = graph
+        self._params = params
+        self._known: dict[tuple[int, bytes, bytes], bool] = {}
+
+    def __call__(self, q0: np.ndarray, q1: np.ndarray, state: int) -> bool:
+        key = (state, q0.tobytes(), q1.tobytes())
+        valid = self._known.get(key)
+        if valid is None:
+            samples = validated_samples(q0, q1, self._params.max_waypoint_step, self._params.resolution)
+            valid = self._graph.checker(self._graph.states[state]).first_invalid_index(samples) is None
+            self._known[key] = valid
+        return valid
+
+    def path_valid(self, waypoints: list[Waypoint]) -> bool:
+        """Every motion inside a state passes (a grasp or release between states does not move)."""
+        return all(self(a.q, b.q, a.state) for a, b in zip(waypoints, waypoints[1:]) if a.state == b.state)

@@ -12,6 +12,7 @@ from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import (
     DemonstrationError,
     SegmentationParams,
+    _window_medians,
     debounce,
     make_snapper,
     robust_pose,
@@ -249,6 +250,13 @@ def test_in_hand_outliers_filtered():
         assert err.max() < 0.03
         assert len(g.frame_indices) >= 0.85 * (g.last_frame - g.first_frame + 1)
         np.testing.assert_allclose(np.linalg.norm(g.in_hand_poses[:, 3:], axis=1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("frames", [1, 2, 5, 7, 8, 40])
+def test_window_medians_cut_the_window_at_both_ends(frames):
+    values = np.random.default_rng(frames).normal(size=(frames, 3, 3))
+    expected = np.array([np.median(values[max(0, j - 3):j + 4], axis=0) for j in range(frames)])
+    np.testing.assert_array_equal(_window_medians(values, 3), expected)
 
 
 def test_low_confidence_frames_dropped():
