@@ -443,3 +443,34 @@ def test_hand_paths_run_from_the_last_release_to_the_next_grasp_and_transit_targ
     off = sorted(off_segments(scene.robot.gripper_pose(q).translation) for q in targets)
     assert off[sampler.transits - 1] < 0.01          # IK's 5 mm tolerance, no noise
     assert off[-1] > 0.05                            # the others are uniform
+
+
+def test_fine_check_refuses_a_colliding_motion_remembers_each_segment_and_skips_transitions():
+    from demo_planner_ros.planning.path import Waypoint, validated_samples
+    from demo_planner_ros.planning.planner import _FineCheck
+    from demo_planner_ros.planning.validation import ValidationParams
+
+    scene = Scene(load_task("shelf_1"), "panda", 1)
+    graph = ConstraintGraph(scene)
+    state = graph.start_state
+    checker = graph.checker(state)
+    params = ValidationParams()
+    q_start = scene.start_configuration()
+    rng = np.random.default_rng(0)
+    colliding = next(q for q in (scene.robot.random_configuration(rng) for _ in range(500))
+                     if not checker.is_valid(q))
+    near = q_start + 0.01
+    fine = _FineCheck(graph, params)
+    assert fine(q_start, near, state.index)
+    assert not fine(q_start, colliding, state.index)
+    checks = checker.checks
+    assert not fine(q_start, colliding, state.index) and fine(q_start, near, state.index)
+    assert checker.checks == checks          # both answers remembered, nothing checked again
+    # It checks what `validate` will: the densified segment's samples at the validation resolution.
+    samples = validated_samples(q_start, near, params.max_waypoint_step, params.resolution)
+    assert checker.first_invalid_index(samples) is None
+    other = graph.states[1]
+    # A change of state (a grasp) is no motion to check; a motion in the start state is.
+    assert fine.path_valid([Waypoint(q_start, state.index), Waypoint(near, state.index),
+                            Waypoint(near, other.index)])
+    assert not fine.path_valid([Waypoint(q_start, state.index), Waypoint(colliding, state.index)])
