@@ -171,16 +171,19 @@ def add_sample_poses_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="task name or YAML path")
     parser.add_argument("--robot", required=True, action="append",
                         help="robot name (repeatable)")
-    parser.add_argument("--count", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-candidates", type=int, default=400)
+    parser.add_argument("--count", type=number(1, integer=True), default=10)
+    parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=0)
+    parser.add_argument("--max-candidates", type=number(1, integer=True), default=400)
     parser.add_argument("--write", action="store_true", help="store the poses in the task YAML")
     parser.add_argument("--append", action="store_true",
                         help="keep the stored poses and add --count new ones after them")
-    parser.add_argument("--attempts", type=int, default=15,
+    parser.add_argument("--attempts", type=number(1, integer=True), default=15,
                         help="IK attempts per handle and pick end before a pose is refused")
     parser.add_argument("--check", action="store_true",
                         help="check the task's stored base poses instead of drawing new ones")
+    parser.add_argument("--rounds", type=number(1, integer=True), default=5,
+                        help="with --check: rounds of --attempts, each with its own random stream, "
+                             "before a stored pose is called failing")
     parser.add_argument("--verbose", action="store_true")
 
 

@@ -34,12 +34,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check_stored(task, args: argparse.Namespace) -> int:
-    """One line per stored pose; exit status 1 when any fails the check."""
+    """One line per stored pose; exit status 1 when any fails the check.
+
+    The check is a random search for a witness (IK grasps, straight carries, slides): a pose passes
+    at its first witness, and fails only when `args.rounds` rounds, each with its own random stream
+    from `args.seed`, found none. Stored tunnel UR5 poses 0-3, which the planner solves, passed 64
+    of 96 rounds of 15 attempts (seeds 0-7, 3 rounds each), pose 2 only 7 of 24: its goal release
+    is a rare IK draw."""
     failed = 0
     for robot in args.robot:
         name = robot_spec(robot).name
         for k, pose in enumerate(task.base_poses(name)):
-            check = check_base_pose(task, name, pose, np.random.default_rng(args.seed), args.attempts)
+            for stream in np.random.SeedSequence(args.seed).spawn(args.rounds):
+                check = check_base_pose(task, name, pose, np.random.default_rng(stream), args.attempts)
+                if check.ok:
+                    break
             failed += not check.ok
-            print(f"{task.name} {name} pose {k}: {'ok' if check.ok else 'fails: ' + check.reason}", flush=True)
+            verdict = "ok" if check.ok else f"fails in {args.rounds} round(s): {check.reason}"
+            print(f"{task.name} {name} pose {k}: {verdict}", flush=True)
     return 1 if failed else 0

@@ -5,11 +5,12 @@ accept the stored poses."""
 import numpy as np
 import pytest
 
+from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.geometry import se3_from_xyzquat
 from demo_planner_ros.planning.base_poses import check_base_pose, passage_exits
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.scene.scene import Scene
-from demo_planner_ros.scene.task import load_task
+from demo_planner_ros.scene.task import load_task, save_task
 
 # Formerly tunnel/ur5 pose 3: the upper arm meets the tunnel's top before the box is out.
 BLOCKED_UR5_POSE = se3_from_xyzquat([0.190143498, -0.362365834, 0.896307437,
@@ -69,3 +70,20 @@ def test_a_pose_whose_handles_cannot_push_the_box_into_the_tunnel_is_refused(pos
     assert check.ok == ok, check.reason
     if not ok:
         assert "pick 0 (sugar_box): no handle grasps it at both ends and slides it out of the passage" in check.reason
+
+
+def test_sample_poses_check_calls_a_stored_pose_failing_only_after_every_round(tmp_path, capsys):
+    # Stored tunnel/ur5 pose 0, which the planner solves: the first round of 15 attempts (seed 0)
+    # finds no witness, the second does. The blocked pose has none in any round.
+    task = load_task("tunnel")
+    task.robots["ur5"] = [task.base_poses("ur5")[0], BLOCKED_UR5_POSE]
+    path = tmp_path / "tunnel_two_poses.yaml"
+    save_task(task, path)
+    assert cli_main(["sample-poses", "--task", str(path), "--robot", "ur5", "--check"]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("ur5 pose 0: ok"), lines
+    assert "ur5 pose 1: fails in 5 round(s): pick " in lines[1], lines
+    assert cli_main(["sample-poses", "--task", str(path), "--robot", "ur5", "--check", "--rounds", "1"]) == 1
+    assert "ur5 pose 0: fails in 1 round(s)" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cli_main(["sample-poses", "--task", str(path), "--robot", "ur5", "--check", "--rounds", "0"])
