@@ -149,8 +149,9 @@ def nearest_rotations(m: np.ndarray) -> np.ndarray:
 
 
 def rotation_angles(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-    """Angles (rad) between one rotation and each of (k, 3, 3) rotations."""
-    cos = (np.einsum("ij,kij->k", reference, rotations) - 1.0) / 2.0
+    """Angles (rad) between one rotation, or each of (k, 3, 3) references, and each of (k, 3, 3)
+    rotations."""
+    cos = (np.einsum("ij,kij->k" if reference.ndim == 2 else "kij,kij->k", reference, rotations) - 1.0) / 2.0
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 

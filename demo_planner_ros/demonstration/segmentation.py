@@ -406,9 +406,8 @@ def _in_hand_poses(poses: np.ndarray, frames: np.ndarray, params: SegmentationPa
     rotations = rotation_matrices(poses[:, 3:])
     t_med = _window_medians(poses[:, :3], params.in_hand_window)
     r_med = nearest_rotations(_window_medians(rotations, params.in_hand_window))
-    angles = np.arccos(np.clip((np.einsum("kij,kij->k", r_med, rotations) - 1.0) / 2.0, -1.0, 1.0))
     keep = ((np.linalg.norm(poses[:, :3] - t_med, axis=1) <= params.in_hand_max_translation)
-            & (angles <= params.in_hand_max_rotation))
+            & (rotation_angles(r_med, rotations) <= params.in_hand_max_rotation))
     kept = poses[keep].copy()
     kept[kept[:, 6] < 0, 3:] *= -1.0  # one quaternion sign (w >= 0), as geometry.xyzquat_from_se3
     return kept, frames[keep]
