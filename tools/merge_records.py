@@ -18,9 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from demo_planner_ros.benchmark.records import RESULTS_FILE, read_results
-
-RUN_KEY = ("task", "robot", "robot_pose_id", "seed", "planner")
+from demo_planner_ros.benchmark.records import RESULTS_FILE, read_results, run_key
 
 
 def parse_source(text: str) -> tuple[Path, list[tuple[str, bool, str]]]:
@@ -58,9 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         for record in records:
             if not selected(record, filters):
                 continue
-            key = tuple(record.get(k) for k in RUN_KEY)
+            key = run_key(record)
             if key in merged:
-                raise SystemExit(f"{text}: run {dict(zip(RUN_KEY, key))} is also in an earlier source")
+                raise SystemExit(f"{text}: run {key} (task, robot, pose, seed, planner, parameters) is also "
+                                 "in an earlier source")
             merged[key] = record
             taken += 1
         print(f"{text}: {taken} of {len(records)} records")
