@@ -7,6 +7,7 @@ whose root table is relabelled on merge (there are few trees, many nodes).
 
 from __future__ import annotations
 
+import bisect
 import heapq
 from collections import deque
 from dataclasses import dataclass, field
@@ -68,6 +69,7 @@ class Forest:
         self._tree_root = np.empty(0, dtype=np.int64)
         self._node_tree_array = np.empty(64, dtype=np.int64)
         self._state_roots: list[set[int]] = [set() for _ in range(self.num_states)]
+        self._states_with_nodes: list[int] = []
 
     # ------------------------------------------------------------------------------- building
     @property
@@ -91,6 +93,8 @@ class Forest:
             self._node_tree_array = np.concatenate([self._node_tree_array, np.empty_like(self._node_tree_array)])
         self._node_tree_array[node] = tree
         self._by_state[state].add(node, q)
+        if self._by_state[state].count == 1:
+            bisect.insort(self._states_with_nodes, state)
         self._state_roots[state].add(self.root(node))
         return node
 
@@ -119,7 +123,9 @@ class Forest:
         return self.root(a) == self.root(b)
 
     def states_with_nodes(self) -> list[int]:
-        return [s for s in range(self.num_states) if self._by_state[s].count]
+        """Ascending indices of the states that have nodes (kept as nodes come: the search asks
+        every iteration). Read only."""
+        return self._states_with_nodes
 
     def holds_several_trees(self, state: int) -> bool:
         """Whether the nodes of `state` belong to more than one tree."""
@@ -172,9 +178,10 @@ class Forest:
         roots = self._trees_of_state(state)
         wanted = len(others) if limit is None else min(limit, len(others))
         best: dict[int, int] = {}            # root -> index of its nearest node
-        if nodes.count > 4 * _CANDIDATES:
+        if nodes.count > 4 * _CANDIDATES and len(others) > _MASKED_SEARCH_TREES:
             # The first node of each tree in distance order is that tree's nearest: when the nearest
             # candidates hold all the trees wanted, they are the answer, without sorting every node.
+            # (With few trees the masked passes below are cheaper: 79 against 159 us a call, iiwa shelf_3.)
             candidates = np.argpartition(d, _CANDIDATES)[:_CANDIDATES]
             for k in candidates[np.argsort(d[candidates])]:
                 root = int(roots[k])

@@ -28,6 +28,15 @@ from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
 
 
+def _weighted_index(rng: np.random.Generator, weights: np.ndarray) -> int:
+    """`rng.choice(len(weights), p=weights / weights.sum())`, draw for draw (numpy's algorithm: one
+    uniform number against the normalized cumulative sum), without its argument checks: the search
+    draws a state every iteration, and the checks took 12 of choice's 29 us."""
+    cdf = (weights / weights.sum()).cumsum()
+    cdf /= cdf[-1]
+    return int(cdf.searchsorted(rng.random(), side="right"))
+
+
 @dataclass(frozen=True)
 class RrtParams:
     # Probability of sampling a transition (new tree) per iteration: 0.1 beat 0.2 and 0.35 on
@@ -191,7 +200,7 @@ class MultiTreeRRT:
         cannot work at a placement (a bottom grasp on the table) stop eating IK time."""
         stats = self.transitions.stats
         weights = np.array([(stats[k][0] + 1.0) / (stats[k][1] + 2.0) for k in range(len(self.graph.transitions))])
-        return self.graph.transitions[int(self.rng.choice(len(weights), p=weights / weights.sum()))]
+        return self.graph.transitions[_weighted_index(self.rng, weights)]
 
     def _transition_seed(self, transition) -> np.ndarray | None:
         """Where transition IK starts: a node near the handle, the start configuration, or random."""
@@ -271,7 +280,7 @@ class MultiTreeRRT:
         if w_single == 1.0:
             return states[self.rng.integers(len(states))]
         weights = np.array([1.0 if self.forest.holds_several_trees(s) else w_single for s in states])
-        return states[int(self.rng.choice(len(states), p=weights / weights.sum()))]
+        return states[_weighted_index(self.rng, weights)]
 
     def _starved_anchor_tree(self, state: int) -> int | None:
         """With probability `anchor_growth`, where the start's and the goal's trees both have nodes

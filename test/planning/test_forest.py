@@ -91,3 +91,13 @@ def test_smaller_tree_and_its_nodes_in_a_state():
     forest.add_node(np.zeros(3), 0, only)
     forest.add_node(np.ones(3), 1, elsewhere)
     assert forest.smaller_tree(0, only, elsewhere) is None   # no node of it in state 0
+
+
+def test_states_with_nodes_are_the_states_holding_nodes_in_ascending_order():
+    rng = np.random.default_rng(3)
+    forest = Forest(nq=2, num_states=6)
+    tree = forest.new_tree()
+    for _ in range(12):
+        forest.add_node(rng.uniform(-1, 1, 2), int(rng.choice([4, 1, 5, 1])), tree)
+        assert forest.states_with_nodes() == sorted(set(forest.state))
+    assert forest.states_with_nodes() == [1, 4, 5]

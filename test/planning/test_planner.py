@@ -18,7 +18,7 @@ from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, plan
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import ManipulationPath
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
-from demo_planner_ros.planning.rrt import RrtParams
+from demo_planner_ros.planning.rrt import RrtParams, _weighted_index
 from demo_planner_ros.planning.samplers import (
     DemonstrationGuidedSampler,
     GuidedSamplingParams,
@@ -31,6 +31,18 @@ from demo_planner_ros.planning.validation import validate_path
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import TASKS_DIR, load_task, task_from_dict
+
+
+def test_weighted_index_draws_what_rng_choice_draws():
+    """The search's state and transition draws: the same indices and the same stream as numpy's
+    `choice(p=...)`, so that a run's search does not depend on which of the two draws it."""
+    for seed in range(50):
+        weights = np.random.default_rng(seed).uniform(0.0, 1.0, 1 + seed % 23)
+        weights[::3] = 0.1
+        ours, numpy_choice = np.random.default_rng(seed + 100), np.random.default_rng(seed + 100)
+        drawn = [_weighted_index(ours, weights) for _ in range(40)]
+        assert drawn == [int(numpy_choice.choice(len(weights), p=weights / weights.sum())) for _ in range(40)]
+        assert ours.random() == numpy_choice.random()
 
 
 def test_one_object_task_merges_trees_and_returns_a_valid_executable_path():
