@@ -2,7 +2,9 @@
 
 For each robot, in one process, side by side: checks per second of a single configuration
 (narrow phase over every pair, `pin.computeCollisions`), of a batch through a plain `GeometryPool`
-and through the broad-phase pool the planner uses, plus IK success rate and time per solve.
+and through an AABB-tree broad-phase pool (1 and 2 threads), and of the planner's own check
+(`StateValidityChecker.is_valid`: a naive broad phase, one configuration a call), plus IK success
+rate and time per solve.
 """
 
 from __future__ import annotations
@@ -36,21 +38,21 @@ def bench_robot(task, robot: str, pose_id: int, n: int, n_ik: int, seed: int) ->
     pooled = pin.computeCollisionsInParallel(1, pool, batch, True, False)
     t_pool = time.perf_counter() - start
 
+    tree_pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(checker.model, checker.geometry_model, 1)
     start = time.perf_counter()
-    broad = ~checker.are_valid(q)
-    t_broad = time.perf_counter() - start
+    tree = pin.computeCollisionsInParallel(1, tree_pool, batch, True, False)
+    t_tree = time.perf_counter() - start
+
+    tree_pool2 = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(checker.model, checker.geometry_model, 2)
+    start = time.perf_counter()
+    tree2 = pin.computeCollisionsInParallel(2, tree_pool2, batch, True, False)
+    t_tree2 = time.perf_counter() - start
 
     start = time.perf_counter()
-    broad_single = np.array([not checker.is_valid(qi) for qi in q[: n // 4]])
-    t_broad_single = time.perf_counter() - start
+    planner = np.array([not checker.is_valid(qi) for qi in q])
+    t_planner = time.perf_counter() - start
 
-    pool2 = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(checker.model, checker.geometry_model, 2)
-    start = time.perf_counter()
-    broad2 = pin.computeCollisionsInParallel(2, pool2, batch, True, False)
-    t_broad2 = time.perf_counter() - start
-
-    agree = bool(np.array_equal(single, pooled) and np.array_equal(single, broad)
-                 and np.array_equal(single, broad2) and np.array_equal(single[: n // 4], broad_single))
+    agree = all(np.array_equal(single, other) for other in (pooled, tree, tree2, planner))
 
     ik = InverseKinematics(scene.robot)
     targets = [scene.robot.gripper_pose(scene.robot.random_configuration(rng)) for _ in range(n_ik)]
@@ -63,8 +65,8 @@ def bench_robot(task, robot: str, pose_id: int, n: int, n_ik: int, seed: int) ->
     return {
         "robot": robot, "pairs": checker.num_pairs, "colliding_share": float(single.mean()),
         "single_per_s": n / t_single, "batch_geometry_pool_per_s": n / t_pool,
-        "batch_broadphase_per_s": n / t_broad, "single_broadphase_per_s": (n // 4) / t_broad_single,
-        "batch_broadphase_2_threads_per_s": n / t_broad2, "answers_agree": agree,
+        "batch_tree_pool_per_s": n / t_tree, "batch_tree_pool_2_threads_per_s": n / t_tree2,
+        "planner_check_per_s": n / t_planner, "answers_agree": agree,
         "ik_success_rate": ik.stats.success_rate, "ik_ms_per_solve": 1e3 * ik.stats.seconds / ik.stats.calls,
         "ik_max_error": float(max(errors)) if errors else None,
     }
@@ -79,16 +81,17 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"task {task.name}, robot pose {args.robot_pose}, {args.configurations} random configurations per "
           f"robot (collision checks per second; ratios against the single narrow-phase check)")
-    header = (f"{'robot':<7} {'pairs':>5} {'coll.':>6} {'single':>9} {'pool':>9} {'broad':>9} {'x':>5} "
-              f"{'broad 1':>9} {'broad 2T':>9} {'agree':>5} {'IK ok':>6} {'IK ms':>6}")
+    header = (f"{'robot':<7} {'pairs':>5} {'coll.':>6} {'single':>9} {'pool':>9} {'tree':>9} {'tree 2T':>9} "
+              f"{'planner':>9} {'x tree':>6} {'agree':>5} {'IK ok':>6} {'IK ms':>6}")
     print(header)
     for r in rows:
         print(f"{r['robot']:<7} {r['pairs']:>5} {r['colliding_share']:>6.2f} {r['single_per_s']:>9.0f} "
-              f"{r['batch_geometry_pool_per_s']:>9.0f} {r['batch_broadphase_per_s']:>9.0f} "
-              f"{r['batch_broadphase_per_s'] / r['single_per_s']:>5.1f} {r['single_broadphase_per_s']:>9.0f} "
-              f"{r['batch_broadphase_2_threads_per_s']:>9.0f} {str(r['answers_agree']):>5} "
+              f"{r['batch_geometry_pool_per_s']:>9.0f} {r['batch_tree_pool_per_s']:>9.0f} "
+              f"{r['batch_tree_pool_2_threads_per_s']:>9.0f} {r['planner_check_per_s']:>9.0f} "
+              f"{r['planner_check_per_s'] / r['batch_tree_pool_per_s']:>6.2f} {str(r['answers_agree']):>5} "
               f"{r['ik_success_rate']:>6.2f} {r['ik_ms_per_solve']:>6.2f}")
     print("single = pin.computeCollisions per configuration; pool = computeCollisionsInParallel with a "
-          "GeometryPool (1 thread); broad = with the planner's broad-phase pool (1 thread); broad 1 = the "
-          "planner's is_valid one at a time; broad 2T = broad-phase pool with 2 threads; IK: 5 tries per target")
+          "GeometryPool (1 thread); tree / tree 2T = with an AABB-tree broad-phase pool, 1 / 2 threads; "
+          "planner = the planner's is_valid one at a time (naive broad phase); x tree = planner / tree; "
+          "IK: 5 tries per target")
     return 0

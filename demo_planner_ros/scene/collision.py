@@ -22,9 +22,6 @@ import pinocchio as pin
 from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import Shape
 
-# Configurations checked per batched call; bounded so a long segment does not allocate a huge matrix.
-MAX_BATCH = 512
-
 
 def coal_geometry(shape: Shape) -> coal.CollisionGeometry:
     if shape.kind == "box":
@@ -109,10 +106,8 @@ class StateValidityChecker:
 
     def __init__(self, robot_model: pin.Model, robot_collision: pin.GeometryModel,
                  base_geometry_ids: tuple[int, ...],
-                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]],
-                 num_threads: int = 1):
+                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]]):
         self.model = robot_model
-        self.num_threads = num_threads
         gm = pin.GeometryModel()
         for g in robot_collision.geometryObjects:
             gm.addGeometryObject(pin.GeometryObject(g))
@@ -180,7 +175,7 @@ class StateValidityChecker:
         self.geometry_model = gm
         self.data = robot_model.createData()
         self.geometry_data = gm.createData()
-        self._pool = None
+        self._manager = None
         # Time spent and configurations checked, for the planner's profile.
         self.seconds = 0.0
         self.checks = 0
@@ -209,14 +204,7 @@ class StateValidityChecker:
         return len(self.geometry_model.collisionPairs)
 
     def is_valid(self, q: np.ndarray) -> bool:
-        if self.static_collisions:
-            return False
-        start = time.perf_counter()
-        colliding = pin.computeCollisionsInParallel(1, self._batch_pool(), np.asfortranarray(q[:, None]),
-                                                    True, False)[0]
-        self.seconds += time.perf_counter() - start
-        self.checks += 1
-        return not colliding
+        return self.first_invalid_index(q[None]) is None
 
     def collisions(self, q: np.ndarray) -> list[tuple[str, str]]:
         """Every colliding pair at q, by geometry name (for error messages and `validate`)."""
@@ -229,54 +217,38 @@ class StateValidityChecker:
                 out.append((names[p.first], names[p.second]))
         return out
 
-    def _batch_pool(self) -> pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager:
-        """A pool of broad-phase managers (an AABB tree per thread over this state's geometry): the
-        same answers as a plain GeometryPool, 3-8 times faster here because most pairs are far apart
-        (measured by `demo-planner bench-collision`)."""
-        if self._pool is None:
-            self._pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(
-                self.model, self.geometry_model, max(1, self.num_threads))
-        return self._pool
-
-    def are_valid(self, configurations: np.ndarray) -> np.ndarray:
-        """(k,) bool validity of a (k, nq) batch, checked in C++ (computeCollisionsInParallel)."""
-        configurations = np.atleast_2d(configurations)
-        if self.static_collisions:
-            return np.zeros(len(configurations), dtype=bool)
-        out = np.empty(len(configurations), dtype=bool)
-        pool = self._batch_pool()
-        started = time.perf_counter()
-        for start in range(0, len(configurations), MAX_BATCH):
-            chunk = np.asfortranarray(configurations[start:start + MAX_BATCH].T)
-            out[start:start + MAX_BATCH] = ~pin.computeCollisionsInParallel(
-                max(1, self.num_threads), pool, chunk, True, False)
-        self.seconds += time.perf_counter() - started
-        self.checks += len(configurations)
-        return out
+    def _broad_phase(self) -> pin.BroadPhaseManager_NaiveCollisionManager:
+        """coal's naive broad phase over this state's geometry (each pair's bounding boxes compared,
+        no tree to refit after every motion), on its own geometry data. One configuration a call,
+        it takes 0.5-0.96x the time of the AABB-tree pool's batched call on search-like segments,
+        with the same answers (Panda, UR5, iiwa, kmr_iiwa; shelf_3, gtamp_shelf_1, tunnel, waiter:
+        `demo-planner bench-collision`)."""
+        if self._manager is None:
+            self._manager_data = self.geometry_model.createData()
+            self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
+                self.model, self.geometry_model, self._manager_data)
+        return self._manager
 
     def segment_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float) -> bool:
-        """Straight joint-space segment valid at `resolution` (rad or m per joint); end points included.
-
-        Checked as one batch that stops at the first collision."""
+        """Straight joint-space segment valid at `resolution` (rad or m per joint); end points included,
+        checked in order up to the first collision."""
         if self.static_collisions:
             return False
         return self.first_invalid_index(interpolate(q0, q1, resolution)) is None
 
     def first_invalid_index(self, samples: np.ndarray) -> int | None:
-        """Index of the first colliding configuration of an ordered (k, nq) array, or None.
-
-        One batched call per chunk that stops at the first collision of the batch."""
+        """Index of the first colliding configuration of an ordered (k, nq) array, or None."""
         if self.static_collisions:
             return 0
-        pool = self._batch_pool()
+        manager = self._broad_phase()
+        model, data = self.model, self.data
         started = time.perf_counter()
         try:
-            for start in range(0, len(samples), MAX_BATCH):
-                chunk = np.asfortranarray(samples[start:start + MAX_BATCH].T)
-                hits = pin.computeCollisionsInParallel(max(1, self.num_threads), pool, chunk, True, True)
-                self.checks += chunk.shape[1]
-                if hits.any():
-                    return start + int(np.flatnonzero(hits)[0])
+            for k, q in enumerate(samples):
+                if pin.computeCollisions(model, data, manager, q, True):
+                    self.checks += k + 1
+                    return k
+            self.checks += len(samples)
             return None
         finally:
             self.seconds += time.perf_counter() - started

@@ -31,8 +31,7 @@ class Grasp:
 class Scene:
     """Robot + furniture + objects of a task, for one robot and one stored base pose."""
 
-    def __init__(self, task: Task, robot_name: str | None = None, robot_pose_id: int = 0,
-                 num_threads: int = 1):
+    def __init__(self, task: Task, robot_name: str | None = None, robot_pose_id: int = 0):
         self.task = task
         robot_name = robot_name or task.default_robot
         poses = task.base_poses(robot_name)
@@ -41,7 +40,6 @@ class Scene:
                             f"(robot {robot_name} has {len(poses)} poses: 0..{len(poses) - 1})")
         self.robot_pose_id = robot_pose_id
         self.robot: Robot = load_robot(robot_name, poses[robot_pose_id])
-        self.num_threads = num_threads
         if robot_name in task.robot_start_q:
             self._start_q = np.array(task.robot_start_q[robot_name], dtype=float)
         else:
@@ -177,4 +175,4 @@ class Scene:
                 objects[oid] = (self._object_bodies[oid], self._attachment(placement))
         return StateValidityChecker(
             self.robot.model, self.robot.collision_model, self.robot.base_geometry_ids,
-            self._furniture_bodies, objects, num_threads=self.num_threads)
+            self._furniture_bodies, objects)

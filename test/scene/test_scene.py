@@ -108,11 +108,15 @@ def test_arm_through_the_table_is_a_collision():
     # Through the table between two free configurations above it: the straight joint segment via
     # q_down's depth is checked at every sample.
     assert not checker.segment_valid(samples[first_bad - 1], q_down, 0.01)
-    # The batched check agrees with one-at-a-time checks.
+    # The broad phase drops no pair: the same answers as the narrow phase over every pair.
     rng = np.random.default_rng(1)
     batch = np.stack([scene.robot.random_configuration(rng) for _ in range(300)])
-    assert np.array_equal(checker.are_valid(batch), np.array([checker.is_valid(q) for q in batch]))
-    assert not checker.are_valid(batch).all() and checker.are_valid(batch).any()
+    every_pair = np.array([not pin.computeCollisions(checker.model, checker.data, checker.geometry_model,
+                                                     checker.geometry_data, q, True) for q in batch])
+    assert np.array_equal(np.array([checker.is_valid(q) for q in batch]), every_pair)
+    assert not every_pair.all() and every_pair.any()
+    first = int(np.flatnonzero(~every_pair)[0])
+    assert checker.first_invalid_index(batch) == first and checker.first_invalid_index(batch[every_pair]) is None
 
 
 def test_segment_samples_are_linspaces_at_most_a_resolution_apart():
