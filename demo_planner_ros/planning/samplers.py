@@ -129,6 +129,8 @@ class DemonstrationGuidedSampler:
             translation_tolerance=self.params.ik_translation_tolerance,
             rotation_tolerance=self.params.ik_rotation_tolerance, stall_window=self.params.ik_stall_window))
         self.in_hand_poses = [np.asarray(p, dtype=float) for p in in_hand_poses]
+        # The same poses as SE3, made once: the search draws one for every guided target and follow.
+        self._in_hand_se3 = [[se3_from_xyzquat(x) for x in p] for p in self.in_hand_poses]
         # Object travel along each demonstrated carry, from its first in-hand pose.
         self._arc_length = [np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))]
                             if len(p) else np.zeros(0) for p in self.in_hand_poses]
@@ -146,7 +148,7 @@ class DemonstrationGuidedSampler:
         poses = self._carry(state)
         if poses is None:
             return None
-        demonstrated = se3_from_xyzquat(poses[rng.integers(len(poses))])
+        demonstrated = self._in_hand_se3[state.step][rng.integers(len(poses))]
         return perturb_pose(demonstrated, rng, self.params.translation_sigma, self.params.rotation_sigma)
 
     def follow_target(self, state: State, object_pose: pin.SE3, rng: np.random.Generator) -> pin.SE3 | None:
@@ -160,7 +162,7 @@ class DemonstrationGuidedSampler:
         nearest = int(np.argmin(np.sum((poses[:, :3] - object_pose.translation) ** 2, axis=1)))
         wanted = arc[nearest] + (self.params.follow_distance if rng.random() < 0.5 else -self.params.follow_distance)
         index = int(np.clip(np.searchsorted(arc, wanted), 0, len(poses) - 1))
-        return perturb_pose(se3_from_xyzquat(poses[index]), rng, self.params.follow_translation_sigma,
+        return perturb_pose(self._in_hand_se3[state.step][index], rng, self.params.follow_translation_sigma,
                             self.params.follow_rotation_sigma)
 
     def sample(self, state: State, rng: np.random.Generator, seed_for: SeedFor | None = None) -> np.ndarray:
