@@ -18,10 +18,12 @@ import numpy as np
 @dataclass
 class Edge:
     """An edge to `other`; `via` holds the intermediate (q, state index) waypoints of a transition
-    (approach, grasp, lift), ordered from this node towards `other`."""
+    (approach, grasp, lift), ordered from this node towards `other`. `length`: joint-space distance
+    between the two nodes (computed once: the cheapest-path search reads it for every edge)."""
 
     other: int
     via: tuple[tuple[np.ndarray, int], ...] = ()
+    length: float = 0.0
 
 
 # Nearest nodes looked at before nearest_per_tree falls back to a full sort.
@@ -100,8 +102,9 @@ class Forest:
 
     def connect(self, a: int, b: int, via: tuple[tuple[np.ndarray, int], ...] = ()) -> None:
         """Add the edge a-b (both directions) and merge their trees."""
-        self.edges[a].append(Edge(b, via))
-        self.edges[b].append(Edge(a, tuple(reversed(via))))
+        length = float(np.linalg.norm(self.q[b] - self.q[a]))
+        self.edges[a].append(Edge(b, via, length))
+        self.edges[b].append(Edge(a, tuple(reversed(via)), length))
         ra, rb = self.root(a), self.root(b)
         if ra != rb:
             keep, drop = min(ra, rb), max(ra, rb)
@@ -218,9 +221,7 @@ class Forest:
             if node == goal:
                 break
             for edge in self.edges[node]:
-                step = float(np.linalg.norm(self.q[edge.other] - self.q[node]))
-                if edge.via:
-                    step += transition_cost
+                step = edge.length + transition_cost if edge.via else edge.length
                 new = cost + step
                 if new < best.get(edge.other, np.inf):
                     best[edge.other] = new
