@@ -42,7 +42,12 @@ class RrtParams:
     # Probability of sampling a transition (new tree) per iteration: 0.1 beat 0.2 and 0.35 on
     # shelf_2/3 (demo_guided, panda).
     eta_sample_tree: float = 0.1
-    extend_step: float = 0.6         # max joint-space distance of one extension
+    # Max joint-space distance of one extension. Bundled shelf_2/3 x Panda/UR5/iiwa, poses 0-4,
+    # seeds 1-5, 60 s, side by side: 0.4 took more iterations everywhere (1.33x on shelf_3);
+    # 0.9 fewer in 11 of 12 cells (both planners), but its longer extensions cost more per
+    # iteration: medians 0.82-1.09x, 1.00x on iiwa shelf_3 demo_guided, 1.08x on Panda shelf_3
+    # (docs/results/search_steps_s18, docs/results/bench_13_s19/extend_step_09).
+    extend_step: float = 0.6
     # rad (m) per joint between collision-checked configurations of the search and of transition
     # samples. The returned path also passes the finer check of `ValidationParams` (0.005): an edge
     # that fails it is dropped and the search goes on. A valid extension checks every sample, so the
@@ -73,7 +78,9 @@ class RrtParams:
     # with both (and handles_in_turn) 100 / 80 % of 10 against 70 / 30 %, medians 0.54x / 0.46x.
     start_branch: float = 1.0
     sample_start_branch: float = 1.0
-    link_trees: int = 4              # a new node tries to join at most this many nearest other trees
+    # A new node tries to join at most this many nearest other trees. 2 took 1.25x the iterations
+    # on Panda shelf_3, 8 was level with 4 (docs/results/search_steps_s18).
+    link_trees: int = 4
     # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8.
     follow_probability: float = 0.2
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
