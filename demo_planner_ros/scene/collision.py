@@ -175,7 +175,8 @@ class StateValidityChecker:
         self.geometry_model = gm
         self.data = robot_model.createData()
         self.geometry_data = gm.createData()
-        self._manager = None
+        self._manager = None       # the broad phase and its geometry data, made at the first check
+        self._manager_data = None
         # Time spent and configurations checked, for the planner's profile.
         self.seconds = 0.0
         self.checks = 0
@@ -221,8 +222,8 @@ class StateValidityChecker:
         """coal's naive broad phase over this state's geometry (each pair's bounding boxes compared,
         no tree to refit after every motion), on its own geometry data. One configuration a call,
         it takes 0.5-0.96x the time of the AABB-tree pool's batched call on search-like segments,
-        with the same answers (Panda, UR5, iiwa, kmr_iiwa; shelf_3, gtamp_shelf_1, tunnel, waiter:
-        `demo-planner bench-collision`)."""
+        with the same answers (Panda, UR5, iiwa, kmr_iiwa; shelf_3, gtamp_shelf_1, tunnel, waiter;
+        `demo-planner bench-collision --task T --robots R` prints the ratio as "seg t")."""
         if self._manager is None:
             self._manager_data = self.geometry_model.createData()
             self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
