@@ -81,7 +81,9 @@ class RrtParams:
     # A new node tries to join at most this many nearest other trees. 2 took 1.25x the iterations
     # on Panda shelf_3, 8 was level with 4 (docs/results/search_steps_s18).
     link_trees: int = 4
-    # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8.
+    # Grasp-state growth that follows the demonstration (when it can; demo_guided): 0.2 beat 0.1-0.8;
+    # 0.4 on the real tunnel took 1.15 / 0.91 / 1.24x the iterations on iiwa / Panda / UR5
+    # (docs/results/gtamp_side_by_side_s20/guided_sigma).
     follow_probability: float = 0.2
     # Relative chance of growing a state whose nodes are all in one tree: there, growth links
     # nothing until a transition roots another tree in it (1.0: every state alike, as in the thesis).

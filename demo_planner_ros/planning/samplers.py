@@ -52,7 +52,11 @@ class UniformSampler:
 
 @dataclass(frozen=True)
 class GuidedSamplingParams:
-    translation_sigma: float = 0.2                  # m, sigma of guided targets
+    # m, sigma of guided targets. Not tighter for narrow passages: on the real tunnel recording
+    # (gtamp_tunnel_0, poses 0-9, seeds 1-3, side by side) 0.1 / 0.05 took 1.49 / 1.66x the
+    # iterations on the iiwa and 1.25 / 1.96x on the UR5, 0.90 / 0.78x on the Panda
+    # (geometric means; docs/results/gtamp_side_by_side_s20/guided_sigma).
+    translation_sigma: float = 0.2
     rotation_sigma: float = float(np.deg2rad(1.0))  # rad
     # A random target need not be exact: a short descent from a nearby node is enough and cheap.
     ik_iterations: int = 30
