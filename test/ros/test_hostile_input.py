@@ -12,9 +12,7 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
-import uuid
 from pathlib import Path
 
 import pytest
@@ -26,7 +24,6 @@ from demo_planner_msgs.srv import PlanFromDemonstration
 from geometry_msgs.msg import Pose
 from rcl_interfaces.msg import ParameterType
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -39,37 +36,19 @@ from demo_planner_ros.ros.conversions import frame_to_msg
 from demo_planner_ros.ros.plan_client import PlanClient
 from demo_planner_ros.ros.planner_node import PlannerNode, StartupError
 from demo_planner_ros.scene.task import load_task
+from ros_harness import TIMEOUT_S, ServedNode, unique_suffix
 
-TIMEOUT_S = 10.0
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 SHELF_BAG = load_task("shelf_1").demonstration
 FINGERS = {"panda_finger_joint1", "panda_finger_joint2"}
 
 
-def _suffix() -> str:
-    return uuid.uuid4().hex[:8]
-
-
-class Served:
-    """One PlannerNode spinning on a MultiThreadedExecutor thread, and a service-only PlanClient."""
+class Served(ServedNode):
+    """The node with a service-only PlanClient (no action client here: a goal's client is any action
+    client present when it began), its log silenced, and a queue of 4."""
 
     def __init__(self, context, **params):
-        suffix = _suffix()
-        self.context = context
-        self.name = f"hostile_{suffix}"
-        self.topic = f"/frames_{suffix}"
-        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic,
-                     "name_check_time": 0.0, "queue_size": 4, **params}
-        self.node = PlannerNode(self.name, context=context,
-                                parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        self.node.get_logger().set_level(LoggingSeverity.FATAL)   # refusals are logged as warnings on purpose
-        self.executor = MultiThreadedExecutor(num_threads=self.node.executor_threads, context=context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, name="served_node", daemon=True)
-        self.thread.start()
-        # No action client here: a goal's client is any action client present when it began.
-        self.client = PlanClient(f"/{self.name}/plan", context=context, node_name=f"client_{suffix}", action=False)
-        assert self.client.wait_for_service(TIMEOUT_S), "planner node services not discovered"
+        super().__init__(context, "hostile", LoggingSeverity.FATAL, action=False, **{"queue_size": 4, **params})
 
     def action_client(self) -> ActionClient:
         client = ActionClient(self.client.node, PlanDemonstration, f"/{self.name}/plan_demonstration")
@@ -80,13 +59,6 @@ class Served:
         """The node still answers a valid request with a solved plan."""
         response = self.client.plan(task="shelf_1", planner="keypoint", seed=1, wait=True, timeout=30)
         return response.accepted and response.result.success
-
-    def close(self) -> None:
-        self.client.close()
-        assert self.node.close(), "worker thread still running"
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(2.0)
-        self.node.destroy_node()
 
 
 @pytest.fixture(scope="module")
@@ -388,7 +360,7 @@ def test_parameters_declare_their_ranges(served: Served) -> None:
     assert "trajectory_joints must be one of all, arm" in outcomes[2].reason
     assert served.node.get_parameter("translation_noise").value == 0.2
     with pytest.raises(StartupError, match="queue_size"):
-        PlannerNode(f"bad_{_suffix()}", context=served.context, parameter_overrides=[
+        PlannerNode(f"bad_{unique_suffix()}", context=served.context, parameter_overrides=[
             Parameter("queue_size", value=-1), Parameter("name_check_time", value=0.0)])
 
 
@@ -426,15 +398,16 @@ def test_request_default_pose_is_the_nodes_parameter(ros_domain) -> None:
 
 def _start_node(name: str) -> subprocess.Popen:
     args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}",
-            "-p", f"demonstration_topic:=/frames_{_suffix()}"]
+            "-p", f"demonstration_topic:=/frames_{unique_suffix()}"]
     return subprocess.Popen(args, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_a_second_node_of_the_same_name_refuses_to_start(ros_domain) -> None:
-    name = f"twin_{_suffix()}"
+    name = f"twin_{unique_suffix()}"
     first = _start_node(name)
     try:
-        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{_suffix()}", action=False) as client:
+        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{unique_suffix()}",
+                        action=False) as client:
             assert client.wait_for_service(20.0), "first planner_node did not come up"
             second = _start_node(name)
             out, _ = second.communicate(timeout=30)

@@ -18,7 +18,6 @@ import subprocess
 import sys
 import threading
 import time
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +27,6 @@ import yaml
 from demo_planner_msgs.msg import DemoFrame
 from demo_planner_msgs.srv import PlanFromDemonstration
 from geometry_msgs.msg import Pose
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.logging import LoggingSeverity
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
@@ -42,15 +39,10 @@ from demo_planner_ros.planning.termination import CancelToken
 from demo_planner_ros.ros.conversions import trajectory_positions
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.plan_client import PlanClient
-from demo_planner_ros.ros.planner_node import PlannerNode
 from demo_planner_ros.scene.task import TASKS_DIR, load_task
+from ros_harness import TIMEOUT_S, ServedNode, unique_suffix
 
-TIMEOUT_S = 10.0
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def _suffix() -> str:
-    return uuid.uuid4().hex[:8]
 
 
 # --------------------------------------------------------------------------------------------
@@ -115,36 +107,14 @@ def synthetic_demonstration(goal_shift=(0.0, 0.0, 0.0), rate: float = 30.0) -> D
                          np.array(grasped)[None], metadata={"task": "shelf_1"})
 
 
-class NodeUnderTest:
-    """A PlannerNode spinning on its own MultiThreadedExecutor thread, plus a PlanClient."""
+class NodeUnderTest(ServedNode):
+    """The node with a PlanClient of its services and its action, and the client's last status."""
 
     def __init__(self, context, **params):
-        suffix = _suffix()
-        self.name = f"planner_{suffix}"
-        self.topic = f"/frames_{suffix}"
-        # A unique name: no need to look for a twin on the graph first (test_hostile_input does that).
-        overrides = {"task": "shelf_1", "planner": "keypoint", "demonstration_topic": self.topic,
-                     "name_check_time": 0.0, **params}
-        self.node = PlannerNode(self.name, context=context,
-                                parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
-        # Refusals and refused frames are logged as warnings on purpose; keep the test output short.
-        self.node.get_logger().set_level(LoggingSeverity.ERROR)
-        self.executor = MultiThreadedExecutor(num_threads=self.node.executor_threads, context=context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, name="node_under_test", daemon=True)
-        self.thread.start()
-        self.client = PlanClient(f"/{self.name}/plan", context=context, node_name=f"client_{suffix}")
-        assert self.client.wait_for_service(TIMEOUT_S), "planner node services not discovered"
+        super().__init__(context, "planner", **params)
 
     def status(self) -> dict[str, str]:
         return self.client.statuses[-1] if self.client.statuses else {}
-
-    def close(self) -> None:
-        self.client.close()
-        assert self.node.close(), "worker thread still running"
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(2.0)
-        self.node.destroy_node()
 
 
 @pytest.fixture
@@ -414,7 +384,7 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
     bag = write_demonstration_bag(tmp_path / "shifted.mcap", demo, task="shelf_1")
     started = time.perf_counter()
     played = subprocess.run([sys.executable, "-m", "demo_planner_ros.ros.bag_play", str(bag),
-                             "--topic", planner.topic, "--rate", "4", "--node-name", f"play_{_suffix()}"],
+                             "--topic", planner.topic, "--rate", "4", "--node-name", f"play_{unique_suffix()}"],
                             env=dict(os.environ), capture_output=True, text=True, timeout=60)
     took = time.perf_counter() - started
     assert played.returncode == 0, played.stderr
@@ -445,17 +415,17 @@ def _start_node(name: str, *params: str) -> subprocess.Popen:
 
 
 def test_startup_failure_is_fast_and_clear(ros_domain) -> None:
-    proc = _start_node(f"planner_{_suffix()}", "task:=no_such_task")
+    proc = _start_node(f"planner_{unique_suffix()}", "task:=no_such_task")
     out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 2
     assert "cannot start: cannot load task 'no_such_task': unknown task" in out
 
 
 def test_sigint_during_planning_cancels_the_job_and_exits(ros_domain, task_dir: Path) -> None:
-    name = f"planner_{_suffix()}"
-    proc = _start_node(name, f"demonstration_topic:=/frames_{_suffix()}")
+    name = f"planner_{unique_suffix()}"
+    proc = _start_node(name, f"demonstration_topic:=/frames_{unique_suffix()}")
     try:
-        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{_suffix()}") as client:
+        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{unique_suffix()}") as client:
             assert client.wait_for_service(20.0), "planner_node process did not come up"
             # A wait=true call blocks an executor thread: shutdown must release it too.
             future = client.plan_async(task=str(task_dir / "blocked.yaml"), planner="keypoint",
@@ -477,10 +447,10 @@ def test_sigint_during_planning_cancels_the_job_and_exits(ros_domain, task_dir: 
 
 
 def test_sigterm_when_idle(ros_domain) -> None:
-    name = f"planner_{_suffix()}"
-    proc = _start_node(name, f"demonstration_topic:=/frames_{_suffix()}", "queue_size:=0")
+    name = f"planner_{unique_suffix()}"
+    proc = _start_node(name, f"demonstration_topic:=/frames_{unique_suffix()}", "queue_size:=0")
     try:
-        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{_suffix()}") as client:
+        with PlanClient(f"/{name}/plan", context=ros_domain, node_name=f"client_{unique_suffix()}") as client:
             assert client.wait_for_service(20.0)
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=10)         # (raises if the node does not exit)

@@ -47,10 +47,10 @@ def test_placements_rest_exactly_on_their_support(name):
             assert match.support == placement.support
 
 
-@pytest.mark.parametrize("name", BUNDLED)
-@pytest.mark.parametrize("robot", FIXED_ROBOTS)
-def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robot):
-    task = load_task(name)
+def _picks_at_every_stored_pose(task, robot):
+    """For each stored base pose of `robot` (at least 10): its start configuration valid in the
+    start and goal states, and each pick's transition samples found as the planner's check finds
+    them; yields (pose id, scene, pick, samples)."""
     poses = task.base_poses(robot)
     assert len(poses) >= 10
     rng = np.random.default_rng(0)
@@ -70,14 +70,21 @@ def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robo
                 if why is None:
                     break
             assert why is None, f"pose {pose_id}: {why}"
-            # Each sample's grasp configuration puts the gripper on the handle of the resting object.
-            sample = samples[-1]
-            q_contact, state = sample.waypoints[2]
-            handle = state.grasp.handle
-            stage = j if sample.transition.kind == "grasp" else j + 1
-            obj_pose = scene.object_pose(scene.stages[stage][state.grasp.object_id])
-            error = pin.log6(scene.gripper_pose(q_contact).actInv(obj_pose * handle.placement)).vector
-            assert np.linalg.norm(error[:3]) < 1e-3 and np.linalg.norm(error[3:]) < 1e-2
+            yield pose_id, scene, j, samples
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+@pytest.mark.parametrize("robot", FIXED_ROBOTS)
+def test_every_stored_pose_has_valid_start_goal_and_executable_grasps(name, robot):
+    for _, scene, j, samples in _picks_at_every_stored_pose(load_task(name), robot):
+        # Each sample's grasp configuration puts the gripper on the handle of the resting object.
+        sample = samples[-1]
+        q_contact, state = sample.waypoints[2]
+        handle = state.grasp.handle
+        stage = j if sample.transition.kind == "grasp" else j + 1
+        obj_pose = scene.object_pose(scene.stages[stage][state.grasp.object_id])
+        error = pin.log6(scene.gripper_pose(q_contact).actInv(obj_pose * handle.placement)).vector
+        assert np.linalg.norm(error[:3]) < 1e-3 and np.linalg.norm(error[3:]) < 1e-2
 
 
 def test_arm_through_the_table_is_a_collision():
@@ -239,25 +246,8 @@ def test_waiter_task_loads_and_every_pick_is_executable_for_the_mobile_robot():
     task = load_task("waiter")
     assert task.default_robot == "kmr_iiwa" and len(task.sequence) == 6
     assert sum(p.on_robot for o in task.objects for p in o.placements) == 3
-    poses = task.base_poses("kmr_iiwa")
-    assert len(poses) >= 10
-    rng = np.random.default_rng(0)
-    for pose_id in range(len(poses)):
-        scene = Scene(task, "kmr_iiwa", pose_id)
-        graph = ConstraintGraph(scene)
-        q0 = scene.start_configuration()
-        assert graph.checker(graph.start_state).is_valid(q0)
-        assert graph.checker(graph.goal_state).is_valid(q0)
-        sampler = TransitionSampler(graph, InverseKinematics(scene.robot), resolution=RrtParams().resolution)
-        for j in range(graph.num_picks):
-            # Up to three rounds, as the planner's check gives a pick further rounds: on tunnel UR5
-            # pose 2 only handleYmx serves both ends (4 of 30 samples each), and one round fails
-            # for 1 seed in 10.
-            for _ in range(3):
-                samples, why = find_pick_transitions(graph, sampler, j, rng, EVERY_HANDLE_40, q0)
-                if why is None:
-                    break
-            assert why is None, f"pose {pose_id}: {why}"
+    picks = list(_picks_at_every_stored_pose(task, "kmr_iiwa"))
+    assert len(picks) == len(task.base_poses("kmr_iiwa")) * len(task.sequence)
     # An object on the platform rides with the base: its world pose follows the base joints.
     scene = Scene(task, "kmr_iiwa", 0)
     on_tray = scene.stages[3]["cracker_box"]
