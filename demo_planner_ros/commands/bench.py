@@ -63,11 +63,14 @@ def execute_sweep(config, args: argparse.Namespace, out: str, *, quiet_notes: bo
     return result, notes
 
 
+def sweep_config(args: argparse.Namespace) -> SweepConfig:
+    """The sweep the options of `bench` (and `bench-planner`) name."""
+    return SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
+                             args.grace, parse_overrides(args.param), args.planner_seeds, args.variant)
+
+
 def run(args: argparse.Namespace) -> int:
-    config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                               args.grace, parse_overrides(args.param), args.planner_seeds,
-                               args.variant)
-    result, _notes = execute_sweep(config, args, args.out)
+    result, _notes = execute_sweep(sweep_config(args), args, args.out)
     if result is None:
         return 0
     summary = summarize(result.records)

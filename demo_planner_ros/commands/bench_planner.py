@@ -11,18 +11,13 @@ from pathlib import Path
 
 from demo_planner_ros.benchmark.records import read_results
 from demo_planner_ros.benchmark.report import planner_table
-from demo_planner_ros.benchmark.runner import SweepConfig
-from demo_planner_ros.commands.bench import execute_sweep
-from demo_planner_ros.planning.api import parse_overrides
+from demo_planner_ros.commands.bench import execute_sweep, sweep_config
 
 
 def run(args: argparse.Namespace) -> int:
     interrupted = False
     if not args.table_only:
-        config = SweepConfig.parse(args.tasks, args.robots, args.planners, args.poses, args.seeds, args.max_time,
-                                   args.grace, parse_overrides(args.param), args.planner_seeds,
-                                   args.variant)
-        result, _ = execute_sweep(config, args, args.out)
+        result, _ = execute_sweep(sweep_config(args), args, args.out)
         if result is None:
             return 0
         interrupted = result.interrupted
