@@ -82,7 +82,10 @@ def read_regular_file(field: str, path: str | os.PathLike, max_bytes: int) -> by
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):   # replaced between the stat and the open
             raise InputFileError(f"{field}: {text} is {_kind(info.st_mode)}, not a regular file")
-        data = f.read(max_bytes + 1)
+        try:
+            data = f.read(max_bytes + 1)
+        except OSError as exc:     # /proc/self/mem: a "regular file" whose read fails (EIO)
+            raise InputFileError(f"{field}: cannot read {text} ({exc.strerror or exc})") from None
     if len(data) > max_bytes:
         raise InputFileError(f"{field}: {text} grew over the {max_bytes / MIB:g} MiB bound while being read")
     return data

@@ -19,6 +19,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
+from demo_planner_ros.input_files import MAX_BAG_BYTES, read_regular_file
 from demo_planner_ros.planning.graph import ConstraintGraph, StateLabel
 from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.task import TASKS_DIR
@@ -277,7 +278,9 @@ class ManipulationPath:
     @classmethod
     def load(cls, path: str | Path) -> ManipulationPath:
         try:
-            data = json.loads(Path(path).read_text())
+            data = json.loads(read_regular_file("path_file", path, MAX_BAG_BYTES).decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"path_file: {path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path}: not a JSON path file: {exc}") from None
         return cls.from_json(data, str(path))

@@ -18,6 +18,8 @@ import rclpy
 import rclpy.utilities
 from demo_planner_msgs.msg import DemoFrame
 from rclpy.duration import Duration
+from rclpy.exceptions import NameValidationException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
@@ -32,6 +34,9 @@ PLAY_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
 # Publisher.get_subscription_count, 20 fresh pairs on a loaded 2-core machine: the reader's match came
 # at most 1 ms after the writer's. The default waits 250 times that.
 SETTLE_S = 0.25
+# Playback speed factors accepted: a 30 s recording plays in 8.3 h at the slowest, 0.03 s at the fastest
+# (--rate 1e-9 used to replay it over 950 years).
+MIN_RATE, MAX_RATE = 1e-3, 1e3
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,8 +86,9 @@ def play(node, topic: str, frames: list, rate: float, loop: bool, wait_for_subsc
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    if not args.rate > 0:
-        print(f"bag_play: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
+    if not MIN_RATE <= args.rate <= MAX_RATE:     # NaN fails too
+        print(f"bag_play: error: --rate must be within [{MIN_RATE:g}, {MAX_RATE:g}], got {args.rate}",
+              file=sys.stderr)
         return 1
     if not args.settle >= 0:
         print(f"bag_play: error: --settle must be >= 0, got {args.settle}", file=sys.stderr)
@@ -97,7 +103,14 @@ def main(argv: list[str] | None = None) -> int:
     frames = contents.frames
     duration = frames[-1].stamp - frames[0].stamp
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(args.node_name)
+    try:
+        node = rclpy.create_node(args.node_name)
+        node.resolve_topic_name(args.topic)
+    except (NameValidationException, _rclpy.RCLError) as exc:
+        print(f"bag_play: error: --topic {args.topic!r} / --node-name {args.node_name!r}: "
+              f"{' '.join(str(exc).split())}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
     try:
         node.get_logger().info(f"playing {len(frames)} frames ({duration:.1f} s recorded) of {args.bag} "
                                f"on {args.topic} at rate {args.rate:g}")

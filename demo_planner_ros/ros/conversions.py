@@ -219,6 +219,8 @@ def _coerce(value: Any, kind: str, where: str) -> Any:
     if kind in ("string", "wstring") or kind.startswith(("string<", "wstring<")):
         if not isinstance(value, str):
             raise FieldError(f"{where}: expected a string, got {value!r} (quote it)")
+        if "\0" in value:   # a ROS string ends at its first NUL: the receiver would see only the part before it
+            raise FieldError(f"{where}: contains a NUL byte at character {value.index(chr(0))} (ROS strings end there)")
         return value
     raise FieldError(f"{where}: fields of type {kind} cannot be set from YAML here")
 

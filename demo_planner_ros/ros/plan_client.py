@@ -35,6 +35,7 @@ from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
+from demo_planner_ros.bounded_yaml import YamlBoundError, load_yaml
 from demo_planner_ros.ros.bag_play import SETTLE_S
 from demo_planner_ros.ros.conversions import FieldError, message_to_data, set_message_fields
 from demo_planner_ros.ros.qos import STATUS_QOS, service_qos
@@ -53,9 +54,11 @@ class ServiceUnavailable(RuntimeError):
 def request_from_yaml(text: str) -> PlanFromDemonstration.Request:
     """Request from YAML flow or block text (`{task: shelf_1, wait: true}`); FieldError if malformed."""
     try:
-        values = yaml.safe_load(text) if text.strip() else {}
+        values = load_yaml(text, "request") if text.strip() else {}
     except yaml.YAMLError as exc:
         raise FieldError(f"request is not valid YAML: {exc}") from None
+    except YamlBoundError as exc:
+        raise FieldError(str(exc)) from None
     return set_message_fields(PlanFromDemonstration.Request(), values or {}, "PlanFromDemonstration request")
 
 

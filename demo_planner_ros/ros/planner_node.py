@@ -50,8 +50,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import MultiThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
@@ -61,6 +62,7 @@ from visualization_msgs.msg import MarkerArray
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
+from demo_planner_ros.ros import startup_args
 from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
@@ -240,8 +242,9 @@ class PlannerNode(Node):
     """See the module docstring. Raises StartupError when parameters or the task are unusable, or
     when another node of the same name is running."""
 
-    def __init__(self, node_name: str = NODE_NAME, **node_kwargs: Any):
+    def __init__(self, node_name: str = NODE_NAME, argv: list[str] | None = None, **node_kwargs: Any):
         self._created = time.monotonic()
+        self._argv = argv or []     # the process's arguments: every -p in them must reach the node
         super().__init__(node_name, **node_kwargs)
         try:
             self._setup()
@@ -332,7 +335,15 @@ class PlannerNode(Node):
                 values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
+        try:
+            startup_args.check_applied(self._argv, list(PARAMETERS) + ["view_dir"], self._parameter_overrides)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
+        try:
+            self.resolve_topic_name(values["demonstration_topic"])
+        except (NameValidationException, _rclpy.RCLError) as exc:
+            problems.append(f"demonstration_topic: {' '.join(str(exc).split())}")
         if not values["frame_id"]:
             problems.append("frame_id must not be empty")
         if values["planner"] in PLANNERS and (why := _unavailable(values["planner"])):
@@ -801,7 +812,13 @@ Parameters:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    extra = rclpy.utilities.remove_ros_args(argv)[1:]
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    try:
+        startup_args.check_before_init(argv)
+        extra = rclpy.utilities.remove_ros_args(argv)[1:]
+    except (ValueError, _rclpy.RCLError) as exc:   # rcl's "Failed to parse ROS arguments" is an RCLError
+        print(f"planner_node: cannot start: {exc}", file=sys.stderr)
+        return 2
     if extra:
         print(USAGE, file=sys.stderr if extra not in (["-h"], ["--help"]) else sys.stdout)
         return 0 if extra in (["-h"], ["--help"]) else 2
@@ -810,10 +827,9 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         try:
-            node = PlannerNode()
+            node = PlannerNode(argv=argv)
         except StartupError as exc:
             logger.fatal(f"cannot start: {exc}")
             return 2

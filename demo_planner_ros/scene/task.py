@@ -32,6 +32,7 @@ from typing import Any
 import pinocchio as pin
 import yaml
 
+from demo_planner_ros.bounded_yaml import YamlBoundError, load_yaml
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
 from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
@@ -358,16 +359,11 @@ def resolve_task_path(name_or_path: str) -> Path:
     return bundled
 
 
-# libyaml's parser where PyYAML has it: the same documents, 0.005 s instead of 0.04 s for a task
-# file, which every plan and every benchmark job reads.
-_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-
-
 def load_task(name_or_path: str | Path) -> Task:
     path = resolve_task_path(str(name_or_path))
     try:
-        data = yaml.load(read_regular_file("task", path, MAX_TASK_BYTES).decode("utf-8"), Loader=_YAML_LOADER)
-    except InputFileError as exc:
+        data = load_yaml(read_regular_file("task", path, MAX_TASK_BYTES).decode("utf-8"), f"task: {path}")
+    except (InputFileError, YamlBoundError) as exc:
         raise TaskError(str(exc)) from None
     except UnicodeDecodeError as exc:
         raise TaskError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
