@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.geometry import (
     QUAT_NORM_TOLERANCE,
@@ -443,8 +444,10 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                             params.support_distance)
     warnings: list[str] = []
     poses, valid = _clean_poses(demo, params, warnings)
+    checkpoint()
     moving = _moving_supports(demo, moving_supports, poses, valid, {oid: object_types[oid] for oid in ids},
                               params)
+    checkpoint()
     intervals = _grasp_intervals(ids, demo.grasped[rows], times, params, warnings)
     last_frame = demo.num_frames - 1
     reach = {oid: _reach(object_types[oid]) for oid in ids}
@@ -457,6 +460,7 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
         bounds = [-1] + [x for a, b in own for x in (a, b)] + [last_frame + 1]
         rest[oid] = []
         for start, end in zip(bounds[0::2], bounds[1::2]):
+            checkpoint()
             span = (start + 1, end - 1)
             frames = np.arange(span[0], span[1] + 1)
             frames = frames[valid[row, frames]]
@@ -485,6 +489,7 @@ def segment(demo: Demonstration, object_types: dict[str, ObjectType], supports: 
                                          {oid: s[2] for oid, s in stage.items() if s[2] is not None}))
         if i < 0:
             break
+        checkpoint()
         oid = ids[i]
         frames = np.arange(first, last + 1)
         frames = frames[valid[rows[i], frames]]

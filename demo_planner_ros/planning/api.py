@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from demo_planner_ros.baselines.hpp_settings import VARIANTS as HPP_VARIANTS, HppSettings
+from demo_planner_ros.cancellation import Cancelled, CancelToken, cancel_scope, phase
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams
 from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams, Step
@@ -28,7 +29,7 @@ from demo_planner_ros.planning.problem import DemonstrationProblem, build_proble
 from demo_planner_ros.planning.reachability import REACHABILITY_ORDERS, ReachabilityParams
 from demo_planner_ros.planning.rrt import RrtParams, SearchProgress
 from demo_planner_ros.planning.samplers import GuidedSamplingParams
-from demo_planner_ros.planning.termination import CancelToken, Termination
+from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams
 from demo_planner_ros.planning.transitions import TransitionParams
 from demo_planner_ros.planning.validation import ValidationParams
@@ -361,9 +362,16 @@ def plan(request: PlanRequest) -> PlanOutcome:
     entry = planner_entry(request.planner)
     task = request.task if isinstance(request.task, Task) else load_task(request.task)
     scene = Scene(task, request.robot, request.robot_pose_id)
-    problem = build_problem(scene, load_demonstration(request.demonstration, scene),
-                            request.config.segmentation_for(task))
-    if entry.needs_demonstration and problem.segmentation is None:
-        raise ValueError(f"planner {entry.name} needs a demonstration; task {task.name} has no bag "
-                         "and none was given")
-    return entry.solver()(problem, entry, request, termination)
+    with cancel_scope(request.cancel):
+        try:
+            phase("reading the demonstration")
+            demonstration = load_demonstration(request.demonstration, scene)
+            phase("segmentation")
+            problem = build_problem(scene, demonstration, request.config.segmentation_for(task))
+            if entry.needs_demonstration and problem.segmentation is None:
+                raise ValueError(f"planner {entry.name} needs a demonstration; task {task.name} has no bag "
+                                 "and none was given")
+            return entry.solver()(problem, entry, request, termination)
+        except Cancelled as exc:    # a phase outside the search saw the cancel
+            return PlanOutcome(False, "cancelled", entry.name, planning_time=termination.elapsed(),
+                               warnings=[str(exc)])

@@ -18,6 +18,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
+from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
 from demo_planner_ros.input_files import MAX_BAG_BYTES, read_regular_file
 from demo_planner_ros.planning.graph import ConstraintGraph, StateLabel
@@ -58,6 +59,7 @@ def shortcut(waypoints: list[Waypoint], graph: ConstraintGraph, rng: np.random.G
     `segment_valid(q0, q1, state)` and no locked waypoint lies between them."""
     path = list(waypoints)
     for _ in range(attempts):
+        checkpoint()
         if len(path) < 3:
             break
         i, j = sorted(rng.choice(len(path), size=2, replace=False))

@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from demo_planner_ros.cancellation import phase
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
@@ -56,6 +57,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     outcome = PlanOutcome(False, "", planner.name, warnings=list(problem.warnings))
     validation = config.validation
 
+    phase("reachability")
     infeasible = rrt.check_start_goal()
     if infeasible is None:
         infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination)
@@ -67,6 +69,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
         fine = _FineCheck(graph, validation)
         iterations = 0
         while True:
+            phase("search")
             result = rrt.solve(termination, progress)
             iterations += result.iterations
             if not result.solved:
@@ -75,6 +78,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
             # check `validate` applies. It is made after the shortcut, which checked its own segments
             # and leaves 21-28 % of the search's motion (shelf_2/shelf_3, Panda/UR5/iiwa, seed 1).
             # Search edges that fail it are dropped and the search goes on.
+            phase("post-processing")
             short = shortcut(result.waypoints, graph, rng, config.shortcut.attempts, fine)
             if fine.path_valid(short):
                 break
@@ -90,6 +94,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     validation_s = 0.0
     if result is not None and result.solved:
         _finish(outcome, graph, result.waypoints, short, config)
+        phase("validation")
         started = termination.elapsed()
         _require_valid(outcome, scene, validation)
         validation_s = termination.elapsed() - started

@@ -2,23 +2,12 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 
+from demo_planner_ros.cancellation import CancelToken
 
-class CancelToken:
-    """Thread-safe cancel flag shared by the requester (node, CLI signal handler) and the planner."""
-
-    def __init__(self) -> None:
-        self._event = threading.Event()
-
-    def cancel(self) -> None:
-        self._event.set()
-
-    @property
-    def cancelled(self) -> bool:
-        return self._event.is_set()
+__all__ = ["CancelToken", "Termination"]
 
 
 @dataclass

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
 from demo_planner_ros.scene.collision import interpolate
@@ -173,6 +174,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
     for k in range(last):
+        checkpoint()
         if len(problems) >= max_problems:
             problems.append("... (more problems not listed)")
             break
@@ -233,6 +235,7 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
     failing: dict[str, list[tuple[int, str]]] = {}
     object_ids = list(path.object_ids)
     for k, w in enumerate(path.waypoints):
+        checkpoint()
         supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
         held, handle_name = w.held, w.state.handle
         for i, oid in enumerate(object_ids):

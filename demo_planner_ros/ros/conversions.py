@@ -19,6 +19,7 @@ from geometry_msgs.msg import Pose
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from demo_planner_ros.demonstration.mcap_io import DemoFrameData
+from demo_planner_ros.demonstration.mcap_io.layout import MAX_FRAME_OBJECTS
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
 
 
@@ -87,6 +88,8 @@ def frame_from_msg(msg: DemoFrame, stamp: float | None = None) -> DemoFrameData:
 
     `stamp` overrides the header stamp (the node uses the arrival time for unstamped frames)."""
     k = len(msg.object_ids)
+    if k > MAX_FRAME_OBJECTS:
+        raise FrameError(f"{k} object ids (at most {MAX_FRAME_OBJECTS} per frame)")
     lengths = {"poses": len(msg.poses), "grasped": len(msg.grasped)}
     if len(msg.confidence):
         lengths["confidence"] = len(msg.confidence)

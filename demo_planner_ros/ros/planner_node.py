@@ -59,6 +59,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from demo_planner_ros.cancellation import Cancelled, cancel_scope, phase
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
@@ -677,13 +678,17 @@ class PlannerNode(Node):
         demonstration = job.demonstration
         try:
             if job.frames is not None:
-                demonstration = frames_to_demonstration(
-                    job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
+                with cancel_scope(job.cancel):
+                    phase("reading the demonstration")
+                    demonstration = frames_to_demonstration(
+                        job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
             job.outcome = plan(PlanRequest(
                 job.task, robot=job.robot, robot_pose_id=job.robot_pose_id, demonstration=demonstration,
                 planner=job.planner, seed=job.seed, max_planning_time=job.max_planning_time,
                 max_iterations=job.max_iterations, config=PlannerConfig().with_overrides(job.params),
                 progress=lambda p: setattr(job, "progress", p), cancel=job.cancel))
+        except Cancelled:
+            job.error = "cancelled"
         except ValueError as exc:   # bad bag, demonstration, task...: the request's fault
             job.error = str(exc)
         except Exception as exc:  # noqa: BLE001 -- a bug must fail the job, not the node
@@ -754,6 +759,7 @@ class PlannerNode(Node):
         progress = shown.progress if shown is not None else None
         with self._lock:
             values = {"state": "planning" if job is not None else "idle",
+                      "phase": job.cancel.phase if job is not None else "",
                       "job_id": str(shown.id) if shown else "",
                       "planner": shown.planner if shown else "",
                       "task": Path(shown.task).stem if shown else "",

@@ -17,5 +17,10 @@ DEFAULT_CHUNK_SIZE = 16 * 1024
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
+# Object ids one DemoFrame may list: tasks have 1-6 objects; a frame of 20 001 (1.5 MB) was neither
+# refused nor buffered by the node, and read whole from a bag (2026-12-24).
+MAX_FRAME_OBJECTS = 1000
+
+
 class BagError(ValueError):
     """A bag that cannot be read as a demonstration (missing, not MCAP, no DemoFrame messages...)."""

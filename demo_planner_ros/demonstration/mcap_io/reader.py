@@ -15,14 +15,17 @@ from typing import Any
 from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader
 
+from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.demonstration.mcap_io.frames import DemoFrameData, frame_from_message, frames_to_demonstration
+from demo_planner_ros.demonstration.mcap_io.inflate import BagBoundError, ReadBudget, chunk_records
 from demo_planner_ros.demonstration.mcap_io.layout import (
     DEMO_FRAME_TYPE,
     FRAMES_TOPIC,
     GROUND_TRUTH_TOPIC,
     LAYOUT_METADATA_NAME,
+    MAX_FRAME_OBJECTS,
     MCAP_MAGIC,
     METADATA_NAME,
     BagError,
@@ -96,28 +99,36 @@ class _RecordStream:
             self.offset = source.tell()
 
 
-def _scan_mcap(buf: bytes) -> _Scan:
-    """One pass over the data section. A damaged chunk (bad compressed data, CRC mismatch) or a record
-    whose fields do not parse is skipped with a warning; records of unknown opcodes are skipped as
-    MCAP readers do; a record that runs past the end of the file ends the pass (truncation)."""
+def _scan_mcap(buf: bytes, budget: ReadBudget) -> _Scan:
+    """One pass over the data section, within the budget (BagBoundError past it). A damaged chunk (bad
+    compressed data, CRC mismatch) or a record whose fields do not parse is skipped with a warning;
+    records of unknown opcodes are skipped as MCAP readers do; a record that runs past the end of the
+    file ends the pass (truncation)."""
     scan = _Scan()
     stream = _RecordStream(buf)
     while True:
         try:
             for record in stream.records():
+                checkpoint()
                 if isinstance(record, (DataEnd, Footer)):
                     return scan  # the summary only repeats what the data section held
                 if not isinstance(record, Chunk):
+                    if isinstance(record, Message):
+                        budget.take_message()
                     scan.take(record)
                     continue
                 try:
-                    inner = breakup_chunk(record, validate_crc=True)
+                    inner = list(chunk_records(record, budget))   # all of a chunk or none of it
+                except BagBoundError:
+                    raise
                 except Exception as exc:  # noqa: BLE001 -- one bad chunk must not lose the rest
                     scan.warnings.append(f"unreadable chunk record at byte {stream.offset} skipped "
                                          f"({type(exc).__name__}: {exc})")
                     continue
                 for r in inner:
                     scan.take(r)
+        except BagBoundError:
+            raise
         except (EndOfFile, struct.error, RecordLengthLimitExceeded):
             if stream.offset >= len(buf):
                 scan.warnings.append("bag ends without a data-end record or footer; it may be truncated")
@@ -169,9 +180,20 @@ def _decode_topic(scan: _Scan, topic: str, path: Path, warnings: list[str]) -> l
                            "expected cdr/ros2msg")
         decoders[c.id] = decoder
     frames, bad, first_error = [], 0, ""
-    for m in messages:
+    for k, m in enumerate(messages):
+        if k % 256 == 0:
+            checkpoint()
         try:
-            frames.append(frame_from_message(decoders[m.channel_id](m.data)))
+            decoded = decoders[m.channel_id](m.data)
+        except Exception as exc:  # noqa: BLE001 -- corrupted payloads are dropped one by one
+            bad += 1
+            first_error = first_error or f"{type(exc).__name__}: {exc}"
+            continue
+        if len(decoded.object_ids) > MAX_FRAME_OBJECTS:
+            raise BagError(f"demonstration: {path}: message {k} on {topic} lists {len(decoded.object_ids)} object "
+                           f"ids (at most {MAX_FRAME_OBJECTS} per frame)")
+        try:
+            frames.append(frame_from_message(decoded))
         except Exception as exc:  # noqa: BLE001 -- corrupted payloads are dropped one by one
             bad += 1
             first_error = first_error or f"{type(exc).__name__}: {exc}"
@@ -199,7 +221,7 @@ def read_demonstration_bag(path: str | os.PathLike, topic: str = FRAMES_TOPIC,
     if not buf.startswith(MCAP_MAGIC):
         hint = " (it looks like a rosbag2 SQLite .db3 bag)" if buf.startswith(b"SQLite format 3") else ""
         raise BagError(f"{file}: not an MCAP file{hint}")
-    scan = _scan_mcap(buf)
+    scan = _scan_mcap(buf, ReadBudget(f"demonstration: {file}"))
     warnings = list(scan.warnings)
     orphans = sum(len(v) for cid, v in scan.messages.items() if cid not in scan.channels)
     if orphans:
