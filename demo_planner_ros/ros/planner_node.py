@@ -308,7 +308,7 @@ class PlannerNode(Node):
         self.create_subscription(DemoFrame, cfg.demonstration_topic, self._on_frame, FRAME_QOS,
                                  callback_group=frames_group)
         self._refuse_duplicate_name(cfg.name_check_time)    # before any service exists
-        # The request history holds the queue, the waiting callers and a burst of REQUEST_BURST more.
+        # Every request is kept until taken (KEEP_ALL, qos.service_qos) and answered at once.
         requests = service_qos(REQUEST_BURST + cfg.queue_size + self._max_waiters)
         self.create_service(PlanFromDemonstration, "~/plan", self._on_plan, qos_profile=requests,
                             callback_group=plan_group)

@@ -20,15 +20,18 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 STATUS_QOS = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
 
-# Requests a burst may bring at once on top of the queue and the waiting callers. The services'
-# default history (depth 10) dropped requests before the node saw them: 214 of 260 sent in bursts
-# of 30-100 were never answered (issue 12). Each request is answered at once, so the history only
-# has to hold what arrives while the executor takes them.
+# Services and the action's services keep every request: with KEEP_LAST the request history (depth
+# 10 by default, then 100 + queue + waiters) overwrote what the executor had not taken yet, and the
+# caller waited for good: 191 of 300 requests sent at once by 10 clients were never answered
+# (2026-12-24; 214 of 260 with depth 10, issue 12). KEEP_ALL with reliable delivery keeps each
+# request until it is taken and each response until the client has it; every request is taken and
+# answered at once (accepted, queued or refused), so what is kept stays small.
+# `depth` is ignored with KEEP_ALL: the argument stays for callers that name one.
 REQUEST_BURST = 100
 
 
 def service_qos(depth: int = REQUEST_BURST) -> QoSProfile:
-    """Service QoS (reliable, volatile) whose request and response histories hold `depth` calls."""
-    return QoSProfile(depth=max(int(depth), REQUEST_BURST), history=QoSHistoryPolicy.KEEP_LAST,
+    """Service QoS: reliable, volatile, KEEP_ALL (no request or response is overwritten)."""
+    return QoSProfile(depth=max(int(depth), REQUEST_BURST), history=QoSHistoryPolicy.KEEP_ALL,
                       reliability=qos_profile_services_default.reliability,
                       durability=qos_profile_services_default.durability)
