@@ -50,6 +50,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -65,6 +66,7 @@ from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFil
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
 from demo_planner_ros.ros import startup_args
 from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
+from demo_planner_ros.ros.frame_buffer import FrameBuffer
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
@@ -82,7 +84,6 @@ CLIENT_DISCOVERY_S = 2.0
 CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to stop before it answers
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
-REFUSAL_REASONS_KEPT = 5      # distinct frame-refusal reasons quoted when a request fails for them
 TRAJECTORY_JOINTS = ("all", "arm")
 PLANNER_SETTINGS = ("translation_noise", "rotation_noise")   # node parameters that set the PlannerConfig
 
@@ -286,9 +287,7 @@ class PlannerNode(Node):
         self._scenes: dict[tuple, Scene] = {(str(self.task.source), self.robot_name, cfg.robot_pose_id): self.scene}
 
         self._lock = threading.Lock()
-        self._frames: deque = deque(maxlen=cfg.max_buffered_frames)   # (frame, arrival time) pairs
-        self.frame_counts = {"received": 0, "rejected": 0, "dropped": 0}
-        self._refusals: Counter = Counter()     # reason -> frames refused for it since the last clear
+        self.frames = FrameBuffer(cfg.max_buffered_frames)
         self._waiters = 0
         self.executor_threads = min(cfg.queue_size, MAX_QUEUE_THREADS) + 4
         self._max_waiters = self.executor_threads - 3   # keep threads for frames, status and cancel
@@ -306,7 +305,8 @@ class PlannerNode(Node):
         self._scene_markers_pub = self.create_publisher(MarkerArray, "~/scene_markers", LATCHED_QOS)
         self._path_markers_pub = self.create_publisher(MarkerArray, "~/path_markers", LATCHED_QOS)
         self.create_subscription(DemoFrame, cfg.demonstration_topic, self._on_frame, FRAME_QOS,
-                                 callback_group=frames_group)
+                                 callback_group=frames_group,
+                                 event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_frames_lost))
         self._refuse_duplicate_name(cfg.name_check_time)    # before any service exists
         # Every request is kept until taken (KEEP_ALL, qos.service_qos) and answered at once.
         requests = service_qos(REQUEST_BURST + cfg.queue_size + self._max_waiters)
@@ -364,65 +364,72 @@ class PlannerNode(Node):
         return self.get_parameter(name).value
 
     # ------------------------------------------------------------------------------ frames
-    def _on_frame(self, msg: DemoFrame) -> None:
-        counts = self.frame_counts
+    @property
+    def frame_counts(self) -> Counter:
+        """Frames since start: received, rejected, dropped (buffer full), lost (DDS), stale (before a clear)."""
+        return self.frames.totals
+
+    def _on_frame(self, msg: DemoFrame, info: Any) -> None:
         arrival = self.get_clock().now().nanoseconds * 1e-9
+        written = info.get("source_timestamp") if isinstance(info, dict) else None
         try:
             frame = frame_from_msg(msg)     # a stamp of 0 is a stamp (the bundled bags start at t = 0)
             check_frame(frame, self._known_ids, self.config.frame_id)
         except FrameError as exc:
-            with self._lock:
-                counts["received"] += 1
-                counts["rejected"] += 1
-                rejected = counts["rejected"]
-                reason = str(exc)
-                if reason in self._refusals or len(self._refusals) < REFUSAL_REASONS_KEPT:
-                    self._refusals[reason] += 1
-                else:
-                    self._refusals["(other reasons)"] += 1
+            rejected = self.frames.refuse(str(exc), written)
             self.get_logger().warning(f"demonstration frame refused ({rejected} so far): {exc}",
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
-        with self._lock:
-            counts["received"] += 1
-            full = len(self._frames) == self._frames.maxlen
-            if full:
-                counts["dropped"] += 1
-            self._frames.append((frame, arrival))
-            dropped = counts["dropped"]
-        if full:
+        _, dropped_oldest = self.frames.add(frame, arrival, written)
+        if dropped_oldest:
             self.get_logger().warning(
-                f"demonstration buffer full ({self._frames.maxlen} frames): dropping the oldest "
-                f"({dropped} so far; call ~/clear_demonstration between demonstrations)",
+                f"demonstration buffer full ({self.frames.max_frames} frames): dropping the oldest "
+                f"({self.frame_counts['dropped']} so far; call ~/clear_demonstration between demonstrations)",
                 throttle_duration_sec=WARN_THROTTLE_S)
 
+    def _on_frames_lost(self, event: Any) -> None:
+        self.frames.lost(int(event.total_count_change))
+        self.get_logger().warning(
+            f"{event.total_count} demonstration frame(s) lost before the node could take them (a flood past "
+            "the reader's history, or frames too large to arrive); topic plans are refused until "
+            "~/clear_demonstration", throttle_duration_sec=WARN_THROTTLE_S)
+
     def buffered_frames(self) -> int:
-        with self._lock:
-            return len(self._frames)
+        return len(self.frames)
 
     def _on_clear(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
-            n = len(self._frames)
-            refused = sum(self._refusals.values())
-            self._frames.clear()
-            self._refusals.clear()
+        n, since = self.frames.clear()
         response.success = True
-        response.message = f"cleared {n} demonstration frame(s)" + (f" and {refused} refusal(s)" if refused else "")
+        response.message = f"cleared {n} demonstration frame(s)" + \
+            (f" and {since.refused} refusal(s)" if since.refused else "")
+        others = [f"{k} {what}" for k, what in ((since.dropped, "dropped (buffer full)"),
+                                                  (since.lost, "lost before the node took them"),
+                                                  (since.stale, "stale (written before the previous clear)")) if k]
+        if others:
+            response.message += f"; since the previous clear: {', '.join(others)}"
         self.get_logger().info(response.message)
         return response
 
     def _topic_frames(self, job: PlanJob, topic: str) -> None:
         """Put the buffered frames into the job, or refuse it when frames were refused since the clear."""
-        with self._lock:
-            pairs = list(self._frames)
-            refusals = dict(self._refusals)
-        if refusals:
-            total = sum(refusals.values())
-            reasons = "; ".join(f"{n} x {why}" for why, n in refusals.items())
+        pairs, since = self.frames.snapshot()
+        if since.refused:
+            reasons = "; ".join(f"{n} x {why}" for why, n in since.refusals.items())
             raise RequestError(
-                f"demonstration: {total} frame(s) on {topic} were refused since the last "
+                f"demonstration: {since.refused} frame(s) on {topic} were refused since the last "
                 f"~/clear_demonstration ({reasons}); fix the publisher and call ~/clear_demonstration, "
                 "or give demonstration: <bag path>")
+        if since.lost:
+            raise RequestError(
+                f"demonstration: {since.lost} frame(s) on {topic} were lost before the node could take them "
+                f"since the last ~/clear_demonstration ({len(pairs)} kept): a flood past the reader's history, or "
+                "frames too large to arrive; call ~/clear_demonstration and publish slower (bag_play --rate), "
+                "or give demonstration: <bag path>")
+        if since.dropped:
+            job.warnings.append(f"{since.dropped} oldest frame(s) were dropped since the last clear: the buffer "
+                                f"holds {self.frames.max_frames} (max_buffered_frames)")
+        if since.stale:
+            job.warnings.append(f"{since.stale} frame(s) written before the last ~/clear_demonstration were left out")
         if not pairs:
             return
         frames = [f for f, _ in pairs]
@@ -768,9 +775,11 @@ class PlannerNode(Node):
                       "nodes": str(progress.nodes if progress else 0),
                       "elapsed": f"{shown.elapsed():.2f}" if shown else "0.00",
                       "queued": str(len(self.jobs.pending())),
-                      "buffered_frames": str(len(self._frames)),
+                      "buffered_frames": str(len(self.frames)),
                       "rejected_frames": str(self.frame_counts["rejected"]),
                       "dropped_frames": str(self.frame_counts["dropped"]),
+                      "lost_frames": str(self.frame_counts["lost"]),
+                      "stale_frames": str(self.frame_counts["stale"]),
                       "last_result": "" if last is None or last.result is None else
                       ("success" if last.result.success else last.result.message)}
         return values

@@ -13,8 +13,12 @@ from rclpy.qos import (
 # Demonstration frames: best effort matches reliable publishers (bag_play) and sensor-data ones
 # (pose estimators use qos_profile_sensor_data); a RELIABLE subscription never matched the latter,
 # so their frames were lost without a word (issue 12).
+# KEEP_ALL: a KEEP_LAST history overwrote frames the node had not taken yet without any report (a flood
+# of 18 000 frames kept 1 108, DDS reported none lost); with KEEP_ALL the reader keeps what it can hold
+# and Fast DDS reports every frame it could not keep as lost (18 000 sent = 5 068 taken + 12 936
+# reported lost, 2026-12-24), which the node counts (frame_buffer).
 FRAME_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.BEST_EFFORT,
-                       durability=QoSDurabilityPolicy.VOLATILE, history=QoSHistoryPolicy.KEEP_LAST)
+                       durability=QoSDurabilityPolicy.VOLATILE, history=QoSHistoryPolicy.KEEP_ALL)
 # ~/result, ~/trajectory, ~/scene_markers, ~/path_markers: the last one reaches late subscribers.
 LATCHED_QOS = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)

@@ -215,7 +215,7 @@ def test_best_effort_frames_are_planned_from_and_named(served: Served) -> None:
         publisher.publish(msg)
         time.sleep(0.001)
     assert served.client.spin_until(lambda: served.node.buffered_frames() == len(frames), TIMEOUT_S), \
-        (served.node.frame_counts, len(frames), dict(served.node._refusals))
+        (served.node.frame_counts, len(frames), dict(served.node.frames.since.refusals))
     # The bag's first frame is stamped 0: it stays first (it used to take the arrival time and sort last).
     job = served.node.make_job(PlanFromDemonstration.Request())
     assert job.frames[0].stamp == 0.0 and not job.warnings
