@@ -199,6 +199,57 @@ def test_a_frame_flood_is_bounded_and_the_node_keeps_serving(ros_domain) -> None
         under.close()
 
 
+def test_frames_published_before_a_clear_never_reach_a_later_plan(served: Served) -> None:
+    """The clear race: 960 frames published, ~/clear_demonstration called at once. Frames still in
+    the reader's queue when the clear is answered are taken after it (they were 946-953 of 960 and the
+    next plan's demonstration, 2026-12-24): they must be stale, not buffered."""
+    publisher = served.client.node.create_publisher(DemoFrame, served.topic, 1000)     # reliable
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
+    frames = _bag_frames()
+    before = dict(served.node.frame_counts)
+    for k in range(960):
+        publisher.publish(frames[k % len(frames)])
+    cleared = served.client.clear_demonstration()
+    assert cleared.success
+    taken = lambda: served.node.frame_counts["received"] - before.get("received", 0)   # noqa: E731
+    assert served.client.spin_until(lambda: taken() + served.node.frame_counts["lost"] - before.get("lost", 0) >= 960,
+                                    TIMEOUT_S), served.node.frame_counts
+    stale = served.node.frame_counts["stale"] - before.get("stale", 0)
+    print(f"\nclear race: {cleared.message!r}; then {stale} stale frames taken, {served.node.buffered_frames()} buffered")
+    assert served.node.buffered_frames() == 0
+    response = served.client.plan(wait=True, timeout=30)
+    assert response.accepted and response.result.demonstration == f"the task's bag {SHELF_BAG}", response.message
+    if stale:
+        assert f"{stale} frame(s) written before the last ~/clear_demonstration were left out" in \
+            response.result.message
+
+
+def test_frames_that_cannot_be_taken_are_counted_and_refuse_a_topic_plan(served: Served) -> None:
+    """Frames of 20 001 ids (1.5 MB) and a flood past the reader's history: each is refused with the
+    bound or reported lost, and a topic plan is refused instead of the task's bag standing in."""
+    publisher = served.client.node.create_publisher(DemoFrame, served.topic, qos_profile_sensor_data)
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
+    wide = DemoFrame(object_ids=[f"o{i}" for i in range(20001)], poses=[Pose()] * 20001, grasped=[False] * 20001)
+    counts = served.node.frame_counts
+    before = counts["rejected"] + counts["lost"]
+    for _ in range(3):
+        publisher.publish(wide)
+    frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
+    for _ in range(20000):       # the flood: Fast DDS's KEEP_ALL reader holds about 5 000
+        publisher.publish(frame)
+    assert served.client.spin_until(lambda: counts["lost"] > 0 and counts["rejected"] + counts["lost"] >= before + 3,
+                                    TIMEOUT_S), dict(counts)
+    status = served.client.spin_until(lambda: served.client.statuses and
+                                      int(served.client.statuses[-1].get("lost_frames", 0)) > 0, 5.0)
+    assert status, served.client.statuses[-1:]
+    response = served.client.plan(wait=True, timeout=10)
+    assert not response.accepted, response.message
+    assert "were lost before the node could take them" in response.message or \
+        "20001 object ids (at most 1000 per frame)" in response.message, response.message
+    cleared = served.client.clear_demonstration()
+    assert "lost before the node took them" in cleared.message, cleared.message
+
+
 # --------------------------------------------------------------------------------------------
 # Demonstrations: never substituted
 
