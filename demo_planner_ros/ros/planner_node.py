@@ -35,7 +35,7 @@ import threading
 import time
 import traceback
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,7 @@ from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, 
 from demo_planner_ros.ros import startup_args
 from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
 from demo_planner_ros.ros.frame_buffer import FrameBuffer
+from demo_planner_ros.ros.goal_liveness import Caller, Callers
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
@@ -78,9 +79,6 @@ NODE_NAME = "planner_node"
 STATUS_PERIOD_S = 1.0
 FEEDBACK_PERIOD_S = 0.25      # action feedback, and how often a goal's client is looked for
 WARN_THROTTLE_S = 2.0
-# A goal's client subscribes to feedback before it sends the goal; its subscription is on the node's
-# graph within milliseconds on loopback. A goal with no feedback subscriber after this long has none.
-CLIENT_DISCOVERY_S = 2.0
 CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to stop before it answers
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
@@ -231,12 +229,11 @@ def _drop_finger_joints(trajectory: JointTrajectory, robot: str) -> None:
 
 @dataclass
 class _Goal:
-    """An action goal being planned: its job and the feedback subscriptions its client may own."""
+    """An action goal being planned: its job and who its client is (goal_liveness)."""
 
     handle: Any
     job: PlanJob
-    clients: set = field(default_factory=set)   # feedback subscription gids seen when it began
-    began: float = field(default_factory=time.monotonic)
+    client: Caller
     cancel_accepted: bool = False     # its client asked to cancel it (not ~/cancel, not a client gone)
 
 
@@ -319,6 +316,11 @@ class PlannerNode(Node):
                                     goal_service_qos_profile=requests, result_service_qos_profile=requests,
                                     cancel_service_qos_profile=requests, callback_group=plan_group)
         self._feedback_topic = self.resolve_topic_name("~/plan_demonstration") + "/_action/feedback"
+        self._goal_clients = Callers(self._feedback_clients)
+        plan_requests = "rq" + self.resolve_service_name("~/plan") + "Request"    # the DDS topic of its requests
+        self._plan_callers = Callers(lambda: {bytes(i.endpoint_gid) for i in
+                                              self.get_publishers_info_by_topic(plan_requests, no_mangle=True)},
+                                     unseen_is_gone=False)
         self.create_timer(STATUS_PERIOD_S, self.publish_status, callback_group=status_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._scene_markers_pub.publish(scene_markers(self.scene, cfg.frame_id, self.get_clock().now().to_msg()))
@@ -569,10 +571,18 @@ class PlannerNode(Node):
         response.message = self._accepted_message(job, position)
         self.get_logger().info(response.message)
         if job.wait:
-            self._wait_done(job)
+            caller = self._plan_callers.on_goal()
+            self._wait_done(job, lambda: self._caller_tick(job, caller))
             response.result = self._result_of(job)
             self._record_response(job)
         return response
+
+    def _caller_tick(self, job: PlanJob, caller: Caller) -> None:
+        """Cancel the job of a wait=true caller that is gone (no one would get its answer)."""
+        if not job.cancel.cancelled and self._plan_callers.gone(caller):
+            self.get_logger().warning(f"job {job.id}: the wait=true caller is gone; cancelling")
+            job.warnings.append("the caller is gone")
+            self.jobs.cancel(job, "cancelled before it started: the caller is gone")
 
     def _result_of(self, job: PlanJob) -> PlanResult:
         return job.result or failed_result(job.id, job.planner, "the node shut down before the job finished",
@@ -636,7 +646,7 @@ class PlannerNode(Node):
         message = self._accepted_message(job, position)
         self.get_logger().info(f"goal: {message}")
         key = bytes(goal_handle.goal_id.uuid)
-        goal = _Goal(goal_handle, job, self._feedback_clients())
+        goal = _Goal(goal_handle, job, self._goal_clients.on_goal())
         self._goals[key] = goal
         if goal_handle.is_cancel_requested:    # cancelled before its job existed
             self.jobs.cancel(job)
@@ -661,14 +671,7 @@ class PlannerNode(Node):
     def _goal_tick(self, goal: _Goal) -> None:
         """Feedback, and the cancel of a goal whose client left the graph."""
         job = goal.job
-        present = self._feedback_clients()
-        if not goal.clients:
-            goal.clients = present       # the client's subscription had not been discovered yet
-        if goal.clients:
-            gone = not goal.clients & present   # every feedback subscriber of the goal's start has left
-        else:
-            gone = time.monotonic() - goal.began > CLIENT_DISCOVERY_S   # none ever seen
-        if gone and not job.cancel.cancelled:
+        if not job.cancel.cancelled and self._goal_clients.gone(goal.client):
             self.get_logger().warning(f"job {job.id}: the action client is gone; cancelling")
             job.warnings.append("the action client is gone")
             self.jobs.cancel(job, "cancelled before it started: the action client is gone")
@@ -712,8 +715,9 @@ class PlannerNode(Node):
             warnings = list(outcome.warnings) + job.warnings
             if job.cancel.cancelled and not outcome.success:
                 result.message = "cancelled"
-                if "the action client is gone" in job.warnings:
-                    result.message += ": the action client is gone"
+                for gone in ("the action client is gone", "the caller is gone"):
+                    if gone in job.warnings:
+                        result.message += f": {gone}"
             elif warnings:
                 result.message += "; warnings: " + "; ".join(warnings)
             if self._tunable("trajectory_joints") == "arm":

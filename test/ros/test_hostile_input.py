@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -211,11 +212,14 @@ def test_frames_published_before_a_clear_never_reach_a_later_plan(served: Served
         publisher.publish(frames[k % len(frames)])
     cleared = served.client.clear_demonstration()
     assert cleared.success
-    taken = lambda: served.node.frame_counts["received"] - before.get("received", 0)   # noqa: E731
-    assert served.client.spin_until(lambda: taken() + served.node.frame_counts["lost"] - before.get("lost", 0) >= 960,
-                                    TIMEOUT_S), served.node.frame_counts
-    stale = served.node.frame_counts["stale"] - before.get("stale", 0)
-    print(f"\nclear race: {cleared.message!r}; then {stale} stale frames taken, {served.node.buffered_frames()} buffered")
+    counts = served.node.frame_counts
+
+    def accounted() -> int:     # frames taken or reported lost since the burst began
+        return counts["received"] + counts["lost"] - before.get("received", 0) - before.get("lost", 0)
+    assert served.client.spin_until(lambda: accounted() >= 960, TIMEOUT_S), dict(counts)
+    stale = counts["stale"] - before.get("stale", 0)
+    print(f"\nclear race: {cleared.message!r}; then {stale} stale frames taken, "
+          f"{served.node.buffered_frames()} buffered")
     assert served.node.buffered_frames() == 0
     response = served.client.plan(wait=True, timeout=30)
     assert response.accepted and response.result.demonstration == f"the task's bag {SHELF_BAG}", response.message
@@ -384,6 +388,68 @@ def test_a_goal_whose_client_is_gone_is_cancelled(served: Served, blocked_task: 
     result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
     assert result is not None, "the goal went on after its client left"
     assert result.message == "cancelled: the action client is gone"
+    assert served.serves()
+
+
+def test_a_goal_whose_client_process_leaves_is_cancelled_while_another_client_stays(
+        served: Served, blocked_task: str) -> None:
+    """Per goal, not per node: the goal of a client process that stops is cancelled although this
+    process's action client (a feedback subscriber since before that goal) is still there. (SIGINT:
+    the process leaves the graph at once; a SIGKILLed one leaves when its DDS lease ends, 18 s here,
+    which tools/hostile_node.py measures.)"""
+    staying = served.action_client()
+    code = f"""
+import rclpy
+from rclpy.action import ActionClient
+from demo_planner_msgs.action import PlanDemonstration
+rclpy.init(); n = rclpy.create_node('leaver')
+c = ActionClient(n, PlanDemonstration, '/{served.name}/plan_demonstration'); c.wait_for_server(10)
+f = c.send_goal_async(PlanDemonstration.Goal(task='{blocked_task}', max_planning_time=30.0))
+rclpy.spin_until_future_complete(n, f, timeout_sec=10); print('sent', flush=True)
+rclpy.spin(n)
+"""
+    leaver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=dict(os.environ))
+    try:
+        assert leaver.stdout.readline().strip() == "sent"
+        assert served.client.spin_until(lambda: served.node.jobs.current is not None
+                                        and served.node.jobs.current.progress is not None, 10.0)
+        job_id = served.node.jobs.current.id
+        leaver.send_signal(signal.SIGINT)
+        leaver.wait(10)
+        result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
+        assert result is not None, "the goal went on after its client process left"
+        assert result.message == "cancelled: the action client is gone"
+    finally:
+        if leaver.poll() is None:
+            leaver.kill()
+        staying.destroy()
+    assert served.serves()
+
+
+def test_the_job_of_a_wait_true_caller_that_leaves_is_cancelled(served: Served, blocked_task: str) -> None:
+    code = f"""
+import rclpy
+from demo_planner_ros.ros.plan_client import PlanClient
+rclpy.init(); c = PlanClient('/{served.name}/plan', node_name='waiter', action=False); c.wait_for_service(10)
+f = c.plan_async(task='{blocked_task}', max_planning_time=30.0, wait=True); print('sent', flush=True)
+c.spin_until(f.done, 60)
+"""
+    caller = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=dict(os.environ))
+    try:
+        assert caller.stdout.readline().strip() == "sent"
+        assert served.client.spin_until(lambda: served.node.jobs.current is not None
+                                        and served.node.jobs.current.progress is not None, 10.0)
+        job_id = served.node.jobs.current.id
+        caller.send_signal(signal.SIGINT)
+        caller.wait(10)
+        result = served.client.result_of(job_id, 10.0)       # the job plans for 30 s if it goes on
+        assert result is not None, "the job went on after its wait=true caller left"
+        assert result.message == "cancelled: the caller is gone"
+    finally:
+        if caller.poll() is None:
+            caller.kill()
     assert served.serves()
 
 
