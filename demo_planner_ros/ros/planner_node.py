@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import signal
 import sys
 import threading
@@ -60,7 +61,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from demo_planner_ros.cancellation import Cancelled, cancel_scope, phase
+from demo_planner_ros.cancellation import Cancelled, CancelToken, cancel_scope, phase
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
@@ -225,6 +226,18 @@ def _drop_finger_joints(trajectory: JointTrajectory, robot: str) -> None:
             values = list(getattr(point, attr))
             if values:
                 setattr(point, attr, [values[i] for i in keep])
+
+
+class _StatusToken(CancelToken):
+    """A job's cancel token that publishes ~/status as the job enters each phase."""
+
+    def __init__(self, publish: Any):
+        super().__init__()
+        self._publish = publish
+
+    def entered(self, name: str) -> None:
+        super().entered(name)
+        self._publish()
 
 
 @dataclass
@@ -493,6 +506,7 @@ class PlannerNode(Node):
             max_time = float(self._tunable("max_planning_time"))
 
         job = PlanJob(id=0, task=str(task.source or task_name), robot=robot, robot_pose_id=pose_id,
+                      cancel=_StatusToken(self.publish_status),
                       planner=planner, seed=int(request.seed), max_planning_time=max_time,
                       max_iterations=int(request.max_iterations),
                       wait=bool(request.wait) if wait is None else wait,
@@ -632,6 +646,7 @@ class PlannerNode(Node):
         return {bytes(info.endpoint_gid) for info in self.get_subscriptions_info_by_topic(self._feedback_topic)}
 
     def _execute_goal(self, goal_handle: Any) -> PlanDemonstration.Result:
+        client = self._goal_clients.on_goal()    # every goal, refused ones too: who is new since the last
         try:
             job = self.make_job(goal_handle.request, wait=True)
             position = self._submit(job)
@@ -646,7 +661,7 @@ class PlannerNode(Node):
         message = self._accepted_message(job, position)
         self.get_logger().info(f"goal: {message}")
         key = bytes(goal_handle.goal_id.uuid)
-        goal = _Goal(goal_handle, job, self._goal_clients.on_goal())
+        goal = _Goal(goal_handle, job, client)
         self._goals[key] = goal
         if goal_handle.is_cancel_requested:    # cancelled before its job existed
             self.jobs.cancel(job)
@@ -829,7 +844,19 @@ Parameters:
                 for name, s in PARAMETERS.items())
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, exit_process: bool = True) -> int:
+    """The planner_node process. With exit_process it ends with os._exit once the node is down: the
+    interpreter's own teardown (freeing the pinocchio and coal models) took 0.75 s more, past the
+    1 s a SIGINT or SIGTERM may take (2026-12-24)."""
+    code = _serve(argv)
+    if exit_process:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _serve(argv: list[str] | None) -> int:
     argv = list(sys.argv if argv is None else argv)
     logger = rclpy.logging.get_logger(NODE_NAME)
     try:
@@ -858,9 +885,13 @@ def main(argv: list[str] | None = None) -> int:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         started = time.perf_counter()
-        logger.info("stopping: cancelling jobs")
-        worker_gone = node.close()
-        callbacks_done = executor.shutdown(timeout_sec=1.0)
+        running = node.jobs.current
+        logger.info("stopping: cancelling jobs" + (f" (job {running.id} in {running.cancel.phase or 'set-up'})"
+                                                   if running is not None else ""))
+        # Bounded so that the process ends within 1 s whatever a job does (it checks its cancel token
+        # every few ms: tools/hostile_node.py measures it per phase).
+        worker_gone = node.close(timeout=0.6)
+        callbacks_done = executor.shutdown(timeout_sec=0.3)
         pool = getattr(executor, "_executor", None)   # rclpy never joins its thread pool itself
         if callbacks_done and pool is not None:
             pool.shutdown(wait=True)
