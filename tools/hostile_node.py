@@ -13,8 +13,9 @@ checks the floors of issue 32. Exit status 0 when every floor holds.
 6. Cancel -> result through the action, for a planning goal and a queued one.
 7. SIGINT / SIGTERM per phase: the phase the job was in, and how long the node took to exit.
 8. Floors: each of issue 32's floors, measured.
---short (the test suite's form, about 40 s): a few cases, one burst of 300, the clear race, one orphan,
-cancel in two phases, one signal. Everything stays on this machine (LOCALHOST, a domain of its own).
+--short (the test suite's form, 39 s): the new cases, the clear race, one orphan, a burst of 300 from 3
+clients, cancel in two phases, SIGTERM with a bomb bag in flight.
+Everything stays on this machine (LOCALHOST, a domain of its own).
 """
 
 from __future__ import annotations
@@ -55,11 +56,26 @@ def _table(title: str, header: list[str], rows: list[list]) -> None:
 
 
 def start_node(name: str, *params: str) -> subprocess.Popen:
+    """A planner_node process; its log goes to a file (`node.log`): a pipe nobody reads fills up with
+    the refusals' warnings and then blocks the node's logging."""
     args = [sys.executable, "-m", "demo_planner_ros.ros.planner_node", "--ros-args", "-r", f"__node:={name}",
             "-p", "name_check_time:=0.0"]
     for p in params:
         args += ["-p", p]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = Path(tempfile.mkstemp(prefix=f"{name}_", suffix=".log")[1])
+    with open(log, "w") as out:
+        node = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, text=True)
+    node.log = log
+    return node
+
+
+def wait_exit(node: subprocess.Popen, timeout: float) -> str | None:
+    """The node's log once it has exited, None if it is still running after `timeout`."""
+    try:
+        node.wait(timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    return node.log.read_text(errors="replace")
 
 
 def peak_rss_mb(pid: int) -> float:
@@ -181,44 +197,48 @@ def solved_and_validated() -> tuple[int, int]:
 
 # ------------------------------------------------------------------------------------------ signals
 
-def signal_in_phase(target: str, sig: int, fields: dict, domain_node: str) -> list:
-    """Start a node, send one request, and when ~/status shows the job in `target`, send `sig`:
-    the phase it was in, the exit time, the exit status."""
+def signal_when(node: subprocess.Popen, client, target: str, sig: int, fields: dict) -> list:
+    """Send one request to a running node and, when ~/status shows its job in `target`, send `sig`:
+    the phase the job was in, the exit time, the exit status."""
+    client.plan_async(max_planning_time=60.0, seed=1, **fields)
+    seen = client.spin_until(lambda: client.statuses and client.statuses[-1].get("phase") == target, 30.0)
+    sent = time.perf_counter()
+    node.send_signal(sig)
+    out = wait_exit(node, 10.0)
+    took = time.perf_counter() - sent
+    if out is None:
+        node.kill()
+        node.wait()
+        return [target, signal.Signals(sig).name, "?", "HANG (killed after 10 s)", "", ""]
+    at = re.search(r"stopping: cancelling jobs \(job \d+ in ([^)]*)\)", out)
+    inner = re.search(r"stopped in ([0-9.]+) s \(worker (\w+)", out)
+    return [target if seen else f"{target} (not seen)", signal.Signals(sig).name, at.group(1) if at else "idle",
+            f"{took:.2f}", f"{inner.group(1)} s, worker {inner.group(2)}" if inner else "", node.returncode]
+
+
+def signal_in_phase(target: str, sig: int, fields: dict, prefix: str) -> list:
+    """signal_when on a node of its own."""
     from demo_planner_ros.ros.plan_client import PlanClient
 
-    name = f"{domain_node}_{uuid.uuid4().hex[:4]}"
+    name = f"{prefix}_{uuid.uuid4().hex[:4]}"
     node = start_node(name, "planner:=keypoint")
     client = PlanClient(f"/{name}/plan", node_name=f"sig_{name}", action=False)
     try:
         if not client.wait_for_service(60.0):
             return [target, signal.Signals(sig).name, "node did not come up", "", "", ""]
-        client.plan_async(max_planning_time=60.0, seed=1, **fields)
-        seen = client.spin_until(lambda: client.statuses and client.statuses[-1].get("phase") == target, 30.0)
-        sent = time.perf_counter()
-        node.send_signal(sig)
-        try:
-            out, _ = node.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            node.kill()
-            out, _ = node.communicate()
-            return [target, signal.Signals(sig).name, "?", "HANG (killed after 10 s)", "", ""]
-        took = time.perf_counter() - sent
-        at = re.search(r"stopping: cancelling jobs \(job \d+ in ([^)]*)\)", out)
-        inner = re.search(r"stopped in ([0-9.]+) s \(worker (\w+)", out)
-        return [target if seen else f"{target} (not seen)", signal.Signals(sig).name, at.group(1) if at else "idle",
-                f"{took:.2f}", f"{inner.group(1)} s, worker {inner.group(2)}" if inner else "", node.returncode]
+        return signal_when(node, client, target, sig, fields)
     finally:
         client.close()
         if node.poll() is None:
             node.kill()
-            node.communicate()
+            node.wait()
 
 
 # ------------------------------------------------------------------------------------------ main
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--short", action="store_true", help="the test suite's short form (about 40 s)")
+    parser.add_argument("--short", action="store_true", help="the test suite's short form (39 s on 2 loaded cores)")
     parser.add_argument("--goals", type=int, default=5, help="goals cancelled for the action latency table")
     parser.add_argument("--domain", type=int, default=42, help="ROS_DOMAIN_ID used (default 42)")
     args = parser.parse_args()
@@ -265,6 +285,8 @@ def main() -> int:
     rclpy.init()
     client = PlanClient(f"/{name}/plan", node_name=f"probe_{name}", action=False)
     rows: list[list] = []
+    rss_after_bombs = rss_end = float("nan")
+    bomb_signal = ["reading the demonstration", "SIGTERM", "not run", "", "", ""]
     try:
         if not client.wait_for_service(60.0):
             print("planner_node did not come up", file=sys.stderr)
@@ -294,6 +316,14 @@ def main() -> int:
             if clear:    # refused frames fail every topic request until ~/clear_demonstration
                 client.clear_demonstration()
             rows.append([case + (" (then ~/clear_demonstration)" if clear else ""), _short(answer), serves()])
+
+        def cancel_all() -> None:
+            nonlocal hangs
+            try:
+                client.cancel()
+            except Exception as exc:  # noqa: BLE001 -- no answer from ~/cancel is a hang
+                hangs += 1
+                rows.append(["~/cancel", f"NO ANSWER ({exc})", serves()])
 
         def settle_frames() -> dict:
             """Wait until the node's frame counts stop changing (best-effort frames in flight)."""
@@ -428,12 +458,12 @@ def main() -> int:
             when = f"{took:.1f} s" if ok else "NOT cancelled"
             floors["work follows its caller (orphaned jobs cancelled)"] = (
                 (text + "; " if text else "") + f"{label}: {when}", held and ok)
-            client.cancel()
+            cancel_all()
 
         # ---------------------------------------------------------------------- 6. cancel via the action
         action_rows: list[list] = []
         action_latencies: list[float] = []
-        for k in range(1 if short else args.goals):
+        for k in range(0 if short else args.goals):     # (test_hostile_input covers these in short)
             goal = PlanDemonstration.Goal(task=str(BLOCKED_TASK), max_planning_time=30.0, seed=k)
             handles = []
             for until_planning in (True, False):
@@ -471,33 +501,33 @@ def main() -> int:
                 text, held = floors.get(key, ("", True))
                 floors[key] = ((text + "; " if text else "") + f"wait {str(wait).lower()}: "
                                f"{total - b['answered']} unanswered", held and b["answered"] == total)
-            client.cancel()
+            cancel_all()
             time.sleep(0.2)
         rows.append(["(after the bursts)", "", serves()])
+        # The last case: SIGTERM with a bomb bag in flight (the node then exits; its peak RSS first).
+        rss_end = peak_rss_mb(node.pid)
+        bomb_signal = signal_when(node, client, "reading the demonstration", signal.SIGTERM,
+                                  {"task": "shelf_1", "demonstration": str(bomb5)})
+        bomb_signal[0] += " (bomb bag, 5 chunks; the cases' node)"
     finally:
         client.close()
         if node.poll() is None:
-            node.send_signal(signal.SIGINT)
-            try:
-                out, _ = node.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                node.kill()
-                out, _ = node.communicate()
-                hangs += 1
-            joined = "worker joined" if "worker joined" in out else "worker NOT joined"
-            end = f"SIGINT at the end: exited {node.returncode} ({joined})"
-        else:
+            node.kill()
+            node.wait()
+            hangs += 1
+        elif node.returncode != 0:
             crashes += 1
-            end = f"planner_node had exited with {node.returncode}"
+    end = f"the cases' node: peak RSS {rss_after_bombs:.0f} MB after the bomb bags, {rss_end:.0f} MB after every case"
 
     _table("Cases (one node, serial)", ["input", "answer", "serves the next valid request"], rows)
     _table("Frames", ["published", "~/clear_demonstration answered", "node counts", "next topic plan"], frame_rows)
     _table("Orphaned work", ["caller", "result", "left -> cancelled (s)"], orphan_rows)
-    _table("Cancel -> result through the action (blocked_tunnel task, keypoint)",
-           ["goal", "state when cancelled", "iterations", "cancel -> result (ms)", "status"], action_rows)
+    if action_rows:
+        _table("Cancel -> result through the action (blocked_tunnel task, keypoint)",
+               ["goal", "state when cancelled", "iterations", "cancel -> result (ms)", "status"], action_rows)
     _table("Bursts: requests sent at once by client processes (shelf_1, keypoint, queue_size 4)",
            ["requests", "clients", "wait", "answered", "accepted", "refused", "lost", "s to all answers"], burst_rows)
-    print(f"\n{end}; peak RSS of the node after the bomb bags: {rss_after_bombs:.0f} MB")
+    print(f"\n{end}")
 
     # -------------------------------------------------------------------------- 5. and 7. per phase
     phase_rows = cancel_per_phase(bomb5, short)
@@ -505,13 +535,11 @@ def main() -> int:
            ["phase", "problem", "delay (ms)", "phase at the cancel", "cancel -> return (ms)", "outcome"], phase_rows)
     from demo_planner_ros.cancellation import PHASES
 
-    signal_cases = [("reading the demonstration", signal.SIGTERM, {"task": "shelf_1", "demonstration": str(bomb5)})]
-    if not short:
-        signal_cases = [(p, s, PHASE_TASK) for p in PHASES for s in (signal.SIGINT, signal.SIGTERM)] + \
-            [("reading the demonstration", s, {"task": "shelf_1", "demonstration": str(bomb5)})
-             for s in (signal.SIGINT, signal.SIGTERM)] + \
-            [("search", s, {"task": str(BLOCKED_TASK)}) for s in (signal.SIGINT, signal.SIGTERM)]
-    signal_rows = [signal_in_phase(p, s, f, f"sig_{name}") for p, s, f in signal_cases]
+    signal_cases = [] if short else \
+        [(p, s, PHASE_TASK) for p in PHASES for s in (signal.SIGINT, signal.SIGTERM)] + \
+        [("reading the demonstration", signal.SIGINT, {"task": "shelf_1", "demonstration": str(bomb5)})] + \
+        [("search", s, {"task": str(BLOCKED_TASK)}) for s in (signal.SIGINT, signal.SIGTERM)]
+    signal_rows = [bomb_signal] + [signal_in_phase(p, s, f, f"sig_{name}") for p, s, f in signal_cases]
     _table("SIGINT / SIGTERM per phase (one node each; the signal is sent when ~/status shows the phase)",
            ["phase targeted", "signal", "job's phase at the signal", "signal -> exit (s)", "node's own count",
             "exit status"], signal_rows)
@@ -526,7 +554,7 @@ def main() -> int:
         f"max {max(exits):.2f} s over {len(exits)} of {len(signal_rows)} runs, exit status "
         f"{sorted({r[5] for r in signal_rows}, key=str)}", len(exits) == len(signal_rows) and max(exits) < 1.0
         and all(r[5] == 0 for r in signal_rows))
-    floors["peak RSS under the bomb bags < 1 GB"] = (f"{rss_after_bombs:.0f} MB", rss_after_bombs < 1024)
+    floors["peak RSS under the bomb bags < 1 GB"] = (f"{rss_end:.0f} MB", rss_end < 1024)
     if not short:
         floors["0 successes validate refuses"] = (f"{refused} of {solved} solved plans refused", refused == 0)
     rclpy.try_shutdown()
