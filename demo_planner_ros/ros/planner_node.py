@@ -4,25 +4,27 @@ Interfaces (names relative to the node, default /planner_node):
   ~/plan                 demo_planner_msgs/srv/PlanFromDemonstration: checks the request, queues a job
   ~/plan_demonstration   demo_planner_msgs/action/PlanDemonstration: the same as a goal, with search
                          progress as feedback and a cancel per goal; a goal whose client is gone is
-                         cancelled
+                         cancelled (goal_liveness), and so is the job of a wait=true caller gone
   ~/cancel               std_srvs/Trigger: cancels the running job and empties the queue
-  ~/clear_demonstration  std_srvs/Trigger: empties the demonstration frame buffer and its refusals
-  <demonstration_topic>  demo_planner_msgs/msg/DemoFrame in (best effort): bounded buffer of checked frames
+  ~/clear_demonstration  std_srvs/Trigger: starts a new generation of the frame buffer (frame_buffer)
+  <demonstration_topic>  demo_planner_msgs/msg/DemoFrame in (best effort, KEEP_ALL): bounded buffer of
+                         checked frames; frames refused, dropped, lost or stale are counted
   ~/result               demo_planner_msgs/msg/PlanResult of every job, success or not (latched)
   ~/trajectory           trajectory_msgs/JointTrajectory of every solved job (latched, stamp zero)
-  ~/status               diagnostic_msgs/DiagnosticArray, 1 Hz and at each job start and end
+  ~/status               diagnostic_msgs/DiagnosticArray, 1 Hz and at each job start, phase and end
   ~/scene_markers        visualization_msgs/MarkerArray (transient local): furniture, objects, base
   ~/path_markers         visualization_msgs/MarkerArray (transient local): last plan's gripper path
 
 Every request is checked before it is queued, and every refusal names the field and the reason:
-path fields must name regular files (input_files), frames refused since the last clear fail a
-request that would plan from the topic, instead of the task's bag standing in for them.
+path fields must name regular files (input_files), frames refused or lost since the last clear fail
+a request that would plan from the topic, instead of the task's bag standing in for them. Start-up
+arguments are checked as well (startup_args).
 
 Threading: one worker thread plans (jobs.JobQueue); the MultiThreadedExecutor keeps serving the
 service, the subscription, cancel and status meanwhile. ~/plan and the action are in a reentrant
 group so that a wait=true call or a goal blocks one executor thread on the job's Event without
-holding up anything else. SIGINT/SIGTERM: the running job is cancelled, the worker joined, the
-executor's threads stopped.
+holding up anything else. SIGINT/SIGTERM: the running job is cancelled (every phase checks its
+token: cancellation), the worker joined, the executor's threads stopped, the process ended.
 """
 
 from __future__ import annotations
