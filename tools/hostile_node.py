@@ -545,11 +545,16 @@ def main() -> int:
             "exit status"], signal_rows)
 
     solved, refused = (0, 0) if short else solved_and_validated()
-    latencies = [float(r[4]) for r in phase_rows] + action_latencies
+    latencies = [float(r[4]) for r in phase_rows]
     exits = [float(r[3]) for r in signal_rows if re.fullmatch(r"[0-9.]+", str(r[3]))]
     floors["0 crashes and 0 hangs over the suite"] = (f"{crashes} crashes, {hangs} hangs", crashes == 0 and hangs == 0)
-    floors["cancel < 100 ms in every phase"] = (f"max {max(latencies):.0f} ms over {len(latencies)} cancels",
-                                                max(latencies) < 100)
+    floors["cancel < 100 ms in every phase (token cancelled -> plan() returns)"] = (
+        f"max {max(latencies):.0f} ms over {len(latencies)} cancels", max(latencies) < 100)
+    if action_latencies:
+        ordered = sorted(action_latencies)
+        floors["cancel < 100 ms through the action, end to end (client -> DDS -> node -> result)"] = (
+            f"median {ordered[len(ordered) // 2]:.0f} ms, max {ordered[-1]:.0f} ms over {len(ordered)} goals "
+            f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)", ordered[-1] < 100)
     floors["SIGINT/SIGTERM end the node < 1 s in every phase"] = (
         f"max {max(exits):.2f} s over {len(exits)} of {len(signal_rows)} runs, exit status "
         f"{sorted({r[5] for r in signal_rows}, key=str)}", len(exits) == len(signal_rows) and max(exits) < 1.0
