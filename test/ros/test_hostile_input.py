@@ -78,6 +78,20 @@ def _idle_and_clear(request):
         served.client.clear_demonstration()
 
 
+def _wait_until_quiet(served: Served, quiet: float = 0.5, timeout: float = 30.0) -> None:
+    """Until no frame has been taken or reported lost for `quiet` seconds (a flood drained)."""
+    counts = served.node.frame_counts
+    last, since = None, time.monotonic()
+    deadline = since + timeout
+    while time.monotonic() < deadline:
+        now = counts["received"] + counts["lost"]
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet:
+            return
+        served.client.spin_until(lambda: False, 0.05)
+
+
 def _spin_until_done(client: PlanClient, futures: list, timeout: float) -> bool:
     return client.spin_until(lambda: all(f.done() for f in futures), timeout)
 
@@ -250,6 +264,8 @@ def test_frames_that_cannot_be_taken_are_counted_and_refuse_a_topic_plan(served:
     assert not response.accepted, response.message
     assert "were lost before the node could take them" in response.message or \
         "20001 object ids (at most 1000 per frame)" in response.message, response.message
+    # Every frame taken or reported lost before the clear: the flood must not spill into the next test.
+    _wait_until_quiet(served)
     cleared = served.client.clear_demonstration()
     assert "lost before the node took them" in cleared.message, cleared.message
 
@@ -285,9 +301,10 @@ def test_refused_frames_fail_the_request_instead_of_the_tasks_bag(served: Served
     other_task = DemoFrame(object_ids=["sugar_box"], poses=[Pose()], grasped=[False])
     all_nan = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
     all_nan.poses[0].position.x = all_nan.poses[0].orientation.w = float("nan")
+    before = served.node.frame_counts["rejected"]      # a total: earlier tests refused frames too
     for msg in (other_task, all_nan):
         publisher.publish(msg)
-    assert served.client.spin_until(lambda: served.node.frame_counts["rejected"] >= 2, TIMEOUT_S)
+    assert served.client.spin_until(lambda: served.node.frame_counts["rejected"] >= before + 2, TIMEOUT_S)
     response = served.client.plan(wait=True, timeout=10)
     assert not response.accepted and response.message.startswith("demonstration: 2 frame(s)"), response.message
     assert "unknown object id(s) 'sugar_box'" in response.message and "NaN or infinite pose" in response.message
