@@ -1,36 +1,50 @@
-"""The benchmark's robot kinds (panda, ur5, iiwa, kmr_iiwa), each carrying the Franka hand.
+"""The robots the planner knows: the benchmark's four (panda, ur5, iiwa, kmr_iiwa), each carrying the
+Franka hand, and any robot registered from its URDF + SRDF (`register_robot`, `scene.description`).
 
-`robot_spec` gives the static facts of a kind; `load_robot` a Pinocchio model and collision model
-at a base pose. URDF/SRDF files live in `robot_models/` (see `robot_models/generate.py` for where
-every number comes from). q layout = the facts sheet order: arm joints (kmr: x, y, yaw first), then
-the two finger joints, each an independent entry; every joint is 1-dof with finite limits, nq == nv.
+`robot_spec` gives the static facts of a robot; `load_robot` a Pinocchio model and collision model
+at a base pose. Both kinds are built by the same code (`_build`) from a `RobotDescription`: the
+built-in ones from `robot_models/` (see `robot_models/generate.py` for where every number comes
+from) with their facts written below, a registered one with its facts derived from the model.
+q layout = the URDF's joint order, arm joints (kmr: x, y, yaw first) then the finger joints, each an
+independent entry; every joint is 1-dof with finite limits, nq == nv.
 
 Collision meshes are loaded as convex hulls: exact for the Panda arm and the Franka hand (their
 collision meshes are convex), conservative for the UR5 (`exact_meshes=True` keeps its triangle
 meshes, as the benchmark does, at about twice the cost).
+
+A robot YAML in config/robots/ (e.g. `xarm7.yaml`) makes a description known by its name.
 """
 
 from __future__ import annotations
 
 import functools
+import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.scene.robot_models import MODELS_DIR, example_robot_data_share
+from demo_planner_ros.scene import ik_kernel, self_collision
+from demo_planner_ros.scene.description import DescriptionError, GripperFrame, RobotDescription, load_robot_yaml
+from demo_planner_ros.scene.franka_hand import FINGER_JOINTS, GRIPPER_ROTATION, HAND_LINKS  # noqa: F401
+from demo_planner_ros.scene.package_paths import package_dirs
+from demo_planner_ros.scene.robot_models import MODELS_DIR
 from demo_planner_ros.scene.types import ContactSurface
 
 ROBOT_NAMES = ("panda", "ur5", "iiwa", "kmr_iiwa")
 ROBOT_ALIASES = {"kuka_iiwa": "iiwa"}
+ROBOTS_DIR = Path(__file__).resolve().parents[2] / "config" / "robots"
 
-FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
-HAND_LINKS = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
 GRIPPER_FRAME = "gripper"
-# Gripper frame in panda_hand (SRDF quaternion qw qx qy qz = 0.5 -0.5 -0.5 -0.5): x = hand z
-# (approach), z = hand y (finger closing axis).
-GRIPPER_ROTATION = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+# Timing defaults of a robot whose description gives no acceleration limits (a URDF has none):
+# 5 rad/s^2 brings a 3 rad/s joint to speed in 0.6 s, as KUKA's unpublished iiwa limits are taken
+# below; 0.5 m/s^2 for prismatic joints, the Franka fingers'. Jerk is `timing`'s jerk_factor (10)
+# times the acceleration, for every robot.
+DEFAULT_ACCELERATION = 5.0
+DEFAULT_PRISMATIC_ACCELERATION = 0.5
 
 PI = np.pi
 
@@ -59,7 +73,7 @@ class RobotSpec:
     footprint_offset: tuple[float, float] | None = None
     platform_link: str | None = None                       # kmr: link carrying objects
     platform_surface: ContactSurface | None = None         # in platform_link frame
-    finger_joint_names: tuple[str, str] = FINGER_JOINTS
+    finger_joint_names: tuple[str, ...] = FINGER_JOINTS
     finger_open: float = 0.04
     finger_range: tuple[float, float] = (0.0, 0.04)
     gripper_link: str = "panda_hand"
@@ -69,6 +83,18 @@ class RobotSpec:
     # 6), which its +-120 deg limits let take either sign; the Panda's limits keep joint 4 negative
     # and joint 6 almost always positive, so it has fewer branches to land on.
     branch_joints: tuple[int, ...] = ()
+    finger_open_values: tuple[float, ...] | None = None   # per finger (mimic joints); None: finger_open
+    description: RobotDescription | None = None           # a registered robot's (built-ins: None)
+
+    @property
+    def digest(self) -> str:
+        return "" if self.description is None else self.description.digest
+
+    @property
+    def finger_open_q(self) -> np.ndarray:
+        if self.finger_open_values is not None:
+            return np.array(self.finger_open_values, dtype=float)
+        return np.full(len(self.finger_joint_names), self.finger_open)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -140,13 +166,20 @@ _SPECS = {
 
 
 def robot_spec(name: str) -> RobotSpec:
-    """Spec of a robot kind; accepts the alias kuka_iiwa. UnknownRobotError (a ValueError) else."""
-    spec = _SPECS.get(ROBOT_ALIASES.get(name, name))
+    """Spec of a robot: built-in (or the alias kuka_iiwa), registered, or a bundled robot YAML.
+    UnknownRobotError (a ValueError) else."""
+    spec = _SPECS.get(ROBOT_ALIASES.get(name, name)) or _REGISTERED.get(name) or _bundled_robot(name)
     if spec is None:
         aliases = ", ".join(f"{a} = {n}" for a, n in ROBOT_ALIASES.items())
-        raise UnknownRobotError(f"unknown robot {name!r}; known robots: {', '.join(ROBOT_NAMES)} "
+        more = sorted(set(_REGISTERED) | {p.stem for p in ROBOTS_DIR.glob("*.yaml")})
+        raise UnknownRobotError(f"unknown robot {name!r}; known robots: {', '.join((*ROBOT_NAMES, *more))} "
                                 f"(alias {aliases})")
     return spec
+
+
+def known_robot_names() -> tuple[str, ...]:
+    """Built-in, bundled (config/robots) and registered robot names."""
+    return (*ROBOT_NAMES, *sorted(set(_REGISTERED) | {p.stem for p in ROBOTS_DIR.glob("*.yaml")}))
 
 
 @dataclass
@@ -166,7 +199,7 @@ class Robot:
     gripper_frame_id: int
     hand_geometry_ids: tuple[int, ...]   # panda_hand and both fingers: a held object may touch these
     base_geometry_ids: tuple[int, ...]   # fixed to the world (base link of a fixed robot)
-    finger_q_indices: tuple[int, int]
+    finger_q_indices: tuple[int, ...]
     arm_q_indices: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
@@ -189,7 +222,7 @@ class Robot:
 
     def open_fingers(self, q: np.ndarray) -> None:
         """Set q's finger joints (in place) to open, as they are while planning."""
-        q[list(self.finger_q_indices)] = self.spec.finger_open
+        q[list(self.finger_q_indices)] = self.spec.finger_open_q
 
     def keep_branch(self, q: np.ndarray, reference: np.ndarray) -> None:
         """Give q (in place) the reference's signs on the branch joints (`RobotSpec.branch_joints`),
@@ -222,8 +255,9 @@ class _Template:
     gripper_frame_id: int
     hand_geometry_ids: tuple[int, ...]
     base_geometry_ids: tuple[int, ...]
-    finger_q_indices: tuple[int, int]
+    finger_q_indices: tuple[int, ...]
     arm_q_indices: tuple[int, ...]
+    spec: RobotSpec
 
 
 def _fuse_capsules(geom: pin.GeometryModel) -> None:
@@ -252,26 +286,236 @@ def _link_of(model: pin.Model, geom: pin.GeometryObject) -> str:
     return model.frames[geom.parentFrame].name
 
 
-@functools.cache
-def _template(name: str, exact_meshes: bool) -> _Template:
-    spec = _SPECS[name]
-    urdf = MODELS_DIR / f"{name}.urdf"
-    model = pin.buildModelFromUrdf(str(urdf))
+# ------------------------------------------------------------------------------ descriptions
+_REGISTERED: dict[str, RobotSpec] = {}
+
+
+def _builtin_description(spec: RobotSpec) -> RobotDescription:
+    return RobotDescription(
+        name=spec.name, urdf=(MODELS_DIR / f"{spec.name}.urdf").read_text(),
+        srdf=(MODELS_DIR / f"{spec.name}.srdf").read_text(),
+        gripper=GripperFrame(spec.gripper_link, spec.gripper_placement, spec.gripper_clearance, "builtin"),
+        finger_joints=spec.finger_joint_names, base_dir=MODELS_DIR, source=f"{spec.name}.urdf")
+
+
+def _joint_elements(urdf_root: ET.Element) -> dict[str, ET.Element]:
+    return {j.get("name"): j for j in urdf_root.findall("joint")}
+
+
+def _subtree_links(urdf_root: ET.Element, link: str) -> set[str]:
+    """`link` and every link below it."""
+    children: dict[str, list[str]] = {}
+    for j in urdf_root.findall("joint"):
+        if j.find("parent") is not None and j.find("child") is not None:
+            children.setdefault(j.find("parent").get("link"), []).append(j.find("child").get("link"))
+    out, todo = set(), [link]
+    while todo:
+        current = todo.pop()
+        if current not in out:
+            out.add(current)
+            todo += children.get(current, [])
+    return out
+
+
+def _check_joint_limits(urdf_root: ET.Element, names: list[str]) -> None:
+    """Every moving joint needs <limit lower upper velocity> (continuous ones are refused)."""
+    joints = _joint_elements(urdf_root)
+    for name in names:
+        el = joints.get(name)
+        if el is None:
+            continue
+        kind = el.get("type")
+        if kind == "continuous":
+            raise DescriptionError(f"URDF joint {name!r} is continuous: unbounded joints are not supported "
+                                   "yet; make it revolute with lower/upper limits (e.g. +-2 pi)")
+        if kind not in ("revolute", "prismatic"):
+            raise DescriptionError(f"URDF joint {name!r}: type {kind!r} is not supported (revolute, prismatic)")
+        limit = el.find("limit")
+        for attr in ("lower", "upper", "velocity"):
+            try:
+                value = float(limit.get(attr)) if limit is not None else None
+            except (TypeError, ValueError):
+                value = None
+            if value is None or not math.isfinite(value):
+                raise DescriptionError(f"URDF joint {name!r} ({kind}) has no <limit {attr}=...>: the planner "
+                                       "samples within the limits and times motions with the velocity")
+        if float(limit.get("lower")) >= float(limit.get("upper")):
+            raise DescriptionError(f"URDF joint {name!r}: limit lower {limit.get('lower')} is not below "
+                                   f"upper {limit.get('upper')}")
+        if float(limit.get("velocity")) <= 0:
+            raise DescriptionError(f"URDF joint {name!r}: limit velocity must be positive")
+
+
+def _mimic_open(urdf_root: ET.Element, model: pin.Model, fingers: tuple[str, ...]) -> tuple[float, ...]:
+    """Open value of each finger: a joint's upper limit (the Franka hand's convention); a mimic
+    joint follows its master as `multiplier * master + offset`."""
+    joints = _joint_elements(urdf_root)
+    out = []
+    for name in fingers:
+        mimic = joints[name].find("mimic") if name in joints else None
+        if mimic is not None and mimic.get("joint") in fingers:
+            master = model.getJointId(mimic.get("joint"))
+            value = (float(mimic.get("multiplier", 1.0)) * model.upperPositionLimit[model.idx_qs[master]]
+                     + float(mimic.get("offset", 0.0)))
+        else:
+            value = model.upperPositionLimit[model.idx_qs[model.getJointId(name)]]
+        out.append(float(value))
+    return tuple(out)
+
+
+# An arm joint is an IK branch joint when its sign can be flipped with both neighbours turned by
+# pi to reach the same gripper pose: its neighbours' axes lie on one line that crosses its own at
+# right angles at the zero configuration (the iiwa's joints 2, 4 and 6), and its limits leave it
+# this much room on either side of zero.
+_BRANCH_MARGIN = 0.5      # rad
+_AXIS_TOLERANCE = 1e-3    # m, and cosine
+
+
+def derive_branch_joints(model: pin.Model, chain: list[int], lower: np.ndarray, upper: np.ndarray) -> tuple[int, ...]:
+    data = model.createData()
+    q = np.clip(np.zeros(model.nq), lower, upper)
+    pin.forwardKinematics(model, data, q)
+    axes, points = [], []
+    for j in chain:
+        axis_index = "XYZ".index(model.joints[j].shortname()[-1])
+        axes.append(data.oMi[j].rotation[:, axis_index])
+        points.append(data.oMi[j].translation)
+
+    def line_distance(k: int, m: int) -> float:
+        n = np.cross(axes[k], axes[m])
+        if np.linalg.norm(n) < _AXIS_TOLERANCE:
+            return float(np.linalg.norm(np.cross(points[m] - points[k], axes[k])))
+        return float(abs((points[m] - points[k]) @ n) / np.linalg.norm(n))
+
+    out = []
+    for k in range(1, len(chain) - 1):
+        j = chain[k]
+        if not model.joints[j].shortname().startswith("JointModelR"):
+            continue
+        i = model.idx_qs[j]
+        if not (lower[i] < -_BRANCH_MARGIN and upper[i] > _BRANCH_MARGIN):
+            continue
+        collinear = (abs(abs(axes[k - 1] @ axes[k + 1]) - 1) < _AXIS_TOLERANCE
+                     and line_distance(k - 1, k + 1) < _AXIS_TOLERANCE)
+        crossing = (abs(axes[k] @ axes[k - 1]) < _AXIS_TOLERANCE and line_distance(k, k - 1) < _AXIS_TOLERANCE)
+        if collinear and crossing:
+            out.append(int(i))
+    return tuple(out)
+
+
+def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, chain: list[int],
+                  fingers: tuple[str, ...], gripper_placement: pin.SE3) -> RobotSpec:
+    arm = tuple(model.names[j] for j in range(1, model.njoints) if model.names[j] not in fingers)
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    arm_idx = [model.idx_qs[model.getJointId(n)] for n in arm]
+    finger_idx = [model.idx_qs[model.getJointId(n)] for n in fingers]
+    if arm_idx + finger_idx != list(range(model.nq)):
+        raise DescriptionError(f"{d.source}: the finger joints {', '.join(fingers)} must come after the arm "
+                               f"joints in the URDF's joint order (order: {', '.join(model.names[1:])})")
+    start = np.zeros(model.nq)
+    if d.start_q is not None:
+        if len(d.start_q) != len(arm):
+            raise DescriptionError(f"start_q: expected {len(arm)} values (arm joints {', '.join(arm)}), "
+                                   f"got {len(d.start_q)}")
+        start[arm_idx] = d.start_q
+        outside = [arm[k] for k, i in enumerate(arm_idx) if not lower[i] <= start[i] <= upper[i]]
+        if outside:
+            raise DescriptionError(f"start_q: joint {outside[0]} is outside its limits")
+    start = np.clip(start, lower, upper)
+    acc = np.empty(model.nq)
+    for k, i in enumerate(arm_idx):
+        kind = model.joints[model.getJointId(arm[k])].shortname()
+        acc[i] = DEFAULT_PRISMATIC_ACCELERATION if kind.startswith("JointModelP") else DEFAULT_ACCELERATION
+    if d.acceleration_limits is not None:
+        given = np.broadcast_to(np.asarray(d.acceleration_limits, dtype=float), (len(arm),)) \
+            if np.ndim(d.acceleration_limits) == 0 or len(d.acceleration_limits) == len(arm) else None
+        if given is None or not np.all(given > 0):
+            raise DescriptionError(f"acceleration_limits: expected one positive value or {len(arm)} of them")
+        acc[arm_idx] = given
+    acc[finger_idx] = _FINGER_ACC[0]
+    if d.branch_joints is not None:
+        missing = [n for n in d.branch_joints if n not in arm]
+        if missing:
+            raise DescriptionError(f"branch_joints: {missing[0]!r} is not an arm joint ({', '.join(arm)})")
+        branch = tuple(int(model.idx_qs[model.getJointId(n)]) for n in d.branch_joints)
+    else:
+        branch = derive_branch_joints(model, chain, lower, upper)
+    finger_open = _mimic_open(urdf_root, model, fingers) if fingers else ()
+    finger_range = ((float(lower[finger_idx[0]]), float(upper[finger_idx[0]])) if fingers else (0.0, 0.0))
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.clip(np.zeros(model.nq), lower, upper))
+    points = [data.oMi[j].translation for j in chain]
+    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:]))
+                  + np.linalg.norm(gripper_placement.translation))
+    return RobotSpec(
+        name=d.name, mobile=False, arm_joint_names=arm, start_q=_frozen(start),
+        gripper_placement=gripper_placement, acceleration_limits=_frozen(acc),
+        finger_joint_names=fingers, finger_open=finger_open[0] if finger_open else 0.0,
+        finger_open_values=finger_open, finger_range=finger_range, gripper_link=d.gripper.link,
+        gripper_clearance=d.gripper.clearance, reach=reach, branch_joints=branch, description=d)
+
+
+def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _Template:
+    """Kinematic and collision models of a description (spec: the built-in facts, None: derived)."""
+    urdf_root = ET.fromstring(d.urdf)
+    # Before Pinocchio: urdfdom's refusal of a joint without limits is a bare "not a valid URDF".
+    _check_joint_limits(urdf_root, [j.get("name") for j in urdf_root.findall("joint") if j.get("type") != "fixed"])
+    try:
+        model = pin.buildModelFromXML(d.urdf)
+    except (RuntimeError, ValueError) as exc:
+        raise DescriptionError(f"{d.source}: Pinocchio cannot build a model: {exc}") from None
+    if not model.existFrame(d.gripper.link) or model.frames[model.getFrameId(d.gripper.link)].type != pin.BODY:
+        raise DescriptionError(f"{d.source}: gripper link {d.gripper.link!r} does not exist in the URDF")
+    hand = model.getFrameId(d.gripper.link)
+    chain = []
+    joint = model.frames[hand].parentJoint
+    while joint > 0:
+        chain.append(joint)
+        joint = model.parents[joint]
+    chain.reverse()
+    if not chain:
+        raise DescriptionError(f"{d.source}: no chain of joints from the base to the gripper link "
+                               f"{d.gripper.link!r} (it is fixed to the root)")
+    hand_links = _subtree_links(urdf_root, d.gripper.link)
+    if d.finger_joints is not None:
+        fingers = d.finger_joints
+    else:
+        fingers = tuple(model.names[j] for j in range(1, model.njoints)
+                        if j not in chain and _joint_elements(urdf_root)[model.names[j]].find("child").get("link")
+                        in hand_links)
+    for name in fingers:
+        if not model.existJointName(name):
+            raise DescriptionError(f"{d.source}: finger joint {name!r} does not exist in the URDF")
+    chain_names = {model.names[j] for j in chain}
+    for j in range(1, model.njoints):
+        name = model.names[j]
+        if name not in chain_names and name not in fingers:
+            raise DescriptionError(f"{d.source}: joint {name!r} is neither on the chain from the base to the "
+                                   f"gripper link {d.gripper.link!r} nor a finger joint")
+    if model.nq != model.nv:
+        raise DescriptionError(f"{d.source}: nq {model.nq} != nv {model.nv}: only 1-dof joints are supported")
+    try:
+        ik_kernel.ChainModel.from_pinocchio(model, hand)
+    except ik_kernel.UnsupportedChainError as exc:
+        raise DescriptionError(f"{d.source}: {exc}") from None
+
+    if spec is None:
+        spec = _derived_spec(d, model, urdf_root, chain, fingers, d.gripper.placement)
     names = tuple(model.names[1:])
     if names != spec.joint_names:
-        raise RuntimeError(f"{urdf.name}: joints {names} differ from the expected q layout "
-                           f"{spec.joint_names}")
-    if model.nq != model.nv or model.nq != spec.nq:
-        raise RuntimeError(f"{urdf.name}: nq {model.nq}, nv {model.nv}, expected {spec.nq}")
+        raise RuntimeError(f"{d.source}: joints {names} differ from the expected q layout {spec.joint_names}")
     if not np.all(np.isfinite(np.r_[model.lowerPositionLimit, model.upperPositionLimit])):
-        raise RuntimeError(f"{urdf.name}: every joint needs finite limits")
+        raise DescriptionError(f"{d.source}: every joint needs finite limits")
 
-    geom = pin.buildGeomFromUrdf(model, str(urdf), pin.COLLISION,
-                                 package_dirs=[str(example_robot_data_share())])
+    try:
+        geom = pin.buildGeomFromUrdfString(model, d.urdf, pin.COLLISION,
+                                           package_dirs=[str(p) for p in package_dirs(d.mesh_paths)])
+    except (RuntimeError, ValueError) as exc:
+        raise DescriptionError(f"{d.source}: collision geometry: {exc}") from None
     for g in geom.geometryObjects:
         if not isinstance(g.geometry, coal.BVHModelBase):
             continue
-        if exact_meshes and _link_of(model, g) not in HAND_LINKS:
+        if exact_meshes and _link_of(model, g) not in hand_links:
             continue   # hand meshes are convex: their hull is exact either way
         # A real hull (qhull). buildConvexRepresentation would wrap the mesh as if it were convex,
         # which breaks GJK on the non-convex UR5 meshes (missed collisions, distances too large).
@@ -281,12 +525,18 @@ def _template(name: str, exact_meshes: bool) -> _Template:
     _fuse_capsules(geom)
 
     # Every pair of bodies on different joints (bodies on one joint are rigidly attached to each
-    # other), less the SRDF's disable_collisions pairs.
+    # other), less the SRDF's disable_collisions pairs, or, for an SRDF listing none, the pairs
+    # computed as MoveIt's setup assistant does.
     geom.addAllCollisionPairs()
-    pin.removeCollisionPairs(model, geom, str(MODELS_DIR / f"{name}.srdf"), False)
+    srdf = d.srdf if d.srdf is not None and "disable_collisions" in d.srdf else None
+    if srdf is None:
+        srdf = self_collision.disabled_pairs_srdf(d.name, d.digest, model, geom, urdf_root, spec.start_q)
+    try:
+        pin.removeCollisionPairsFromXML(model, geom, srdf, False)
+    except (RuntimeError, ValueError) as exc:
+        raise DescriptionError(f"{d.source}: SRDF disable_collisions: {exc}") from None
     objs = geom.geometryObjects
 
-    hand = model.getFrameId(spec.gripper_link)
     hand_frame = model.frames[hand]
     gripper_id = model.addFrame(pin.Frame(GRIPPER_FRAME, hand_frame.parentJoint, hand,
                                           hand_frame.placement * spec.gripper_placement,
@@ -297,11 +547,45 @@ def _template(name: str, exact_meshes: bool) -> _Template:
 
     return _Template(
         model=model, collision_model=geom, gripper_frame_id=gripper_id,
-        hand_geometry_ids=tuple(i for i, g in enumerate(objs) if _link_of(model, g) in HAND_LINKS),
+        hand_geometry_ids=tuple(i for i, g in enumerate(objs) if _link_of(model, g) in hand_links),
         base_geometry_ids=tuple(i for i, g in enumerate(objs) if g.parentJoint == 0),
         finger_q_indices=tuple(q_index(j) for j in spec.finger_joint_names),
-        arm_q_indices=tuple(q_index(j) for j in spec.arm_joint_names),
+        arm_q_indices=tuple(q_index(j) for j in spec.arm_joint_names), spec=spec,
     )
+
+
+@functools.cache
+def _template(name: str, exact_meshes: bool, digest: str = "") -> _Template:
+    """The parsed robot `name` (built-in, or registered with this description digest)."""
+    if name in _SPECS:
+        return _build(_builtin_description(_SPECS[name]), _SPECS[name], exact_meshes)
+    spec = _REGISTERED[name]
+    return _build(spec.description, spec, exact_meshes)
+
+
+def register_robot(description: RobotDescription) -> RobotSpec:
+    """Make a robot description known by its name (robot_spec, load_robot, tasks); DescriptionError
+    when it cannot be built, and then nothing is registered. Registering a name again with another
+    description replaces it (the node's robot_description may change)."""
+    if ROBOT_ALIASES.get(description.name, description.name) in _SPECS:
+        raise DescriptionError(f"robot name {description.name!r} is a built-in robot's; give the description "
+                               "another name")
+    known = _REGISTERED.get(description.name)
+    if known is not None and known.description.digest == description.digest:
+        return known
+    spec = _build(description, None, False).spec
+    _REGISTERED[description.name] = spec
+    return spec
+
+
+def _bundled_robot(name: str) -> RobotSpec | None:
+    """A robot YAML shipped in config/robots/<name>.yaml, registered on first use."""
+    if not name.replace("_", "").replace("-", "").isalnum():
+        return None
+    path = ROBOTS_DIR / f"{name}.yaml"
+    if not path.is_file():
+        return None
+    return register_robot(load_robot_yaml(path))
 
 
 def load_robot(name: str, base_pose: pin.SE3 | None = None, *, exact_meshes: bool = False) -> Robot:
@@ -312,7 +596,7 @@ def load_robot(name: str, base_pose: pin.SE3 | None = None, *, exact_meshes: boo
     exact_meshes: keep non-convex meshes (UR5) as triangle meshes instead of their convex hulls.
     """
     spec = robot_spec(name)
-    t = _template(spec.name, exact_meshes)
+    t = _template(spec.name, exact_meshes, spec.digest)
     pose = pin.SE3.Identity() if base_pose is None else pin.SE3(base_pose)
     model = t.model.copy()
     geom = t.collision_model.copy()
