@@ -92,11 +92,30 @@ def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
 
 
+def add_robot_description_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("a robot of one's own (see README, 'Your own robot and task')")
+    group.add_argument("--robot-urdf", default=None, metavar="FILE",
+                       help="the robot's URDF; --robot names it (default: the URDF's robot name)")
+    group.add_argument("--robot-srdf", default=None, metavar="FILE",
+                       help="its SRDF: disable_collisions pairs, HPP <gripper> (the grasp frame)")
+    group.add_argument("--franka-hand-flange", default=None, metavar="LINK",
+                       help="mount our Franka hand at this link of a bare arm")
+    group.add_argument("--franka-hand-pose", type=float, nargs=6, default=None, metavar=("X", "Y", "Z", "R", "P", "Y"),
+                       help="the hand's pose in the flange link (m, rad; default identity)")
+    group.add_argument("--robot-start-q", type=float, nargs="+", default=None, metavar="Q",
+                       help="start configuration of the arm joints (default: the SRDF's group_state "
+                            "'ready' or 'home', else zeros)")
+    group.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
+                       help="a directory holding packages for package:// mesh URIs (repeatable; also "
+                            "AMENT_PREFIX_PATH and ROS_PACKAGE_PATH are searched)")
+
+
 def add_plan_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="bundled task name or path to a task YAML")
-    parser.add_argument("--robot", default=None, help="robot name (default: the task's)")
+    parser.add_argument("--robot", default=None, help="robot name or robot YAML (default: the task's)")
     parser.add_argument("--robot-pose", type=number(0, integer=True), default=0,
                         help="index of the stored robot base pose")
+    add_robot_description_arguments(parser)
     # Not argparse choices: the registry (planning.api.PLANNERS) loads the planning stack; an
     # unknown name is refused with the registered ones.
     parser.add_argument("--planner", default="demo_guided", help="a registered planner: demo_guided (default), "
@@ -169,8 +188,9 @@ def add_import_gtamp_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_sample_poses_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="task name or YAML path")
-    parser.add_argument("--robot", required=True, action="append",
-                        help="robot name (repeatable)")
+    parser.add_argument("--robot", default=[], action="append",
+                        help="robot name or robot YAML (repeatable; or --robot-urdf)")
+    add_robot_description_arguments(parser)
     parser.add_argument("--count", type=number(1, integer=True), default=10)
     parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=0)
     parser.add_argument("--max-candidates", type=number(1, integer=True), default=400)

@@ -7,6 +7,7 @@ import json
 import signal
 from pathlib import Path
 
+from demo_planner_ros.commands.robot_option import register_cli_robot
 from demo_planner_ros.commands.view import describe
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, parse_overrides, plan
@@ -37,11 +38,12 @@ def print_summary(outcome) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    robot, _ = register_cli_robot(args, args.robot)
     config = PlannerConfig().with_overrides(parse_overrides(args.param))
     cancel = CancelToken()
     previous = signal.signal(signal.SIGINT, lambda *_: cancel.cancel())
     try:
-        outcome = plan(PlanRequest(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
+        outcome = plan(PlanRequest(args.task, robot=robot, robot_pose_id=args.robot_pose,
                                    demonstration=args.demonstration, planner=args.planner, seed=args.seed,
                                    max_planning_time=args.max_time, max_iterations=args.max_iterations,
                                    config=config, cancel=cancel))

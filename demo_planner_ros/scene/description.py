@@ -342,8 +342,8 @@ def description_from_dict(data: Any, base_dir: Path, where: str = "robot") -> Ro
         raise DescriptionError(f"{where}: {exc}") from None
 
 
-def load_robot_yaml(path: str | Path) -> RobotDescription:
-    """A robot YAML file (see the module docstring)."""
+def load_robot_yaml(path: str | Path, name: str | None = None) -> RobotDescription:
+    """A robot YAML file (see the module docstring); `name` replaces the file's (default: its stem)."""
     path = Path(path)
     try:
         data = yaml.safe_load(read_regular_file("robot YAML", path, MAX_ROBOT_YAML_BYTES).decode("utf-8"))
@@ -353,4 +353,6 @@ def load_robot_yaml(path: str | Path) -> RobotDescription:
         raise DescriptionError(f"{path}: not valid YAML: {exc}") from None
     if isinstance(data, dict):
         data.setdefault("name", path.stem)
+        if name is not None:
+            data["name"] = name
     return description_from_dict(data, path.resolve().parent, where=str(path))

@@ -403,6 +403,27 @@ def derive_branch_joints(model: pin.Model, chain: list[int], lower: np.ndarray, 
     return tuple(out)
 
 
+START_STATES = ("ready", "home")   # SRDF group_state names taken as the start, in this order
+
+
+def _srdf_start(d: RobotDescription, arm: tuple[str, ...]) -> tuple[float, ...] | None:
+    """The arm joints of the SRDF's group_state 'ready' (else 'home'), joints it omits at 0."""
+    if not d.srdf:
+        return None
+    states = {s.get("name"): s for s in ET.fromstring(d.srdf).findall("group_state")}
+    state = next((states[n] for n in START_STATES if n in states), None)
+    if state is None:
+        return None
+    values = {}
+    for j in state.findall("joint"):
+        try:
+            values[j.get("name")] = float(j.get("value", "0").split()[0])
+        except (ValueError, IndexError):
+            raise DescriptionError(f"SRDF group_state {state.get('name')!r}: joint {j.get('name')!r} "
+                                   f"value {j.get('value')!r} is not a number") from None
+    return tuple(values.get(n, 0.0) for n in arm)
+
+
 def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, chain: list[int],
                   fingers: tuple[str, ...], gripper_placement: pin.SE3) -> RobotSpec:
     arm = tuple(model.names[j] for j in range(1, model.njoints) if model.names[j] not in fingers)
@@ -413,11 +434,12 @@ def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, 
         raise DescriptionError(f"{d.source}: the finger joints {', '.join(fingers)} must come after the arm "
                                f"joints in the URDF's joint order (order: {', '.join(model.names[1:])})")
     start = np.zeros(model.nq)
-    if d.start_q is not None:
-        if len(d.start_q) != len(arm):
+    start_q = d.start_q if d.start_q is not None else _srdf_start(d, arm)
+    if start_q is not None:
+        if len(start_q) != len(arm):
             raise DescriptionError(f"start_q: expected {len(arm)} values (arm joints {', '.join(arm)}), "
-                                   f"got {len(d.start_q)}")
-        start[arm_idx] = d.start_q
+                                   f"got {len(start_q)}")
+        start[arm_idx] = start_q
         outside = [arm[k] for k, i in enumerate(arm_idx) if not lower[i] <= start[i] <= upper[i]]
         if outside:
             raise DescriptionError(f"start_q: joint {outside[0]} is outside its limits")

@@ -19,6 +19,11 @@ Format (see config/tasks/*.yaml):
     sequence: [cracker_box, ...]         # optional pick order; default: each object in turn
     robots:
       panda: {base_poses: [{xyz: [...], quat_xyzw: [...]}, ...]}
+      my_arm:                            # a robot of one's own: its description (see scene.description)
+        robot: ../robots/my_arm.yaml     # a robot YAML (relative to this file), or the same keys inline:
+                                         # {urdf: ..., srdf: ..., franka_hand: {flange: ..., pose: ...}}
+        sampling: {x: [min, max], y: [...], z: [...], yaw: [...]}    # for `demo-planner sample-poses`
+        base_poses: []
 
 A placement whose support is `robot_platform` (the KMR's top) gives its pose in the platform link frame.
 """
@@ -34,7 +39,8 @@ import yaml
 
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
-from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+from demo_planner_ros.scene.description import DescriptionError, description_from_dict, load_robot_yaml
+from demo_planner_ros.scene.robots import known_robot_names, register_robot, robot_spec
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -112,6 +118,8 @@ class Task:
     # an imported benchmark recording whose hand contacts are curated (no debouncing). A planner
     # configuration's own segmentation settings win over them (`PlannerConfig.segmentation_for`).
     segmentation: dict[str, float] = field(default_factory=dict)
+    # Robots of one's own: the `robot:` entry as written (a robot YAML path or a mapping), by name.
+    robot_descriptions: dict[str, Any] = field(default_factory=dict)
 
     @property
     def object_ids(self) -> list[str]:
@@ -136,7 +144,7 @@ class Task:
 
     def base_poses(self, robot: str) -> list[pin.SE3]:
         if robot not in self.robots:
-            known = "" if robot in ROBOT_NAMES else f"; known robots: {', '.join(ROBOT_NAMES)}"
+            known = "" if robot in known_robot_names() else f"; known robots: {', '.join(known_robot_names())}"
             raise TaskError(f"task {self.name}: robot {robot!r} is not set up for this task "
                             f"(robots of this task: {', '.join(self.robots)}{known})")
         if not self.robots[robot]:
@@ -175,6 +183,8 @@ class Task:
         out["robots"] = {}
         for name, poses in self.robots.items():
             entry: dict[str, Any] = {}
+            if name in self.robot_descriptions:
+                entry["robot"] = self.robot_descriptions[name]
             if name in self.robot_sampling:
                 entry["sampling"] = {k: list(v) for k, v in self.robot_sampling[name].items()}
             entry["base_poses"] = [pose_to_dict(p) for p in poses]
@@ -278,8 +288,12 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     robots: dict[str, list[pin.SE3]] = {}
     start_q: dict[str, list[float]] = {}
     sampling: dict[str, dict[str, list[float]]] = {}
+    descriptions: dict[str, Any] = {}
     for robot_name, entry in _require(data, "robots", "", dict).items():
         where = f"robots.{robot_name}"
+        if isinstance(entry, dict) and "robot" in entry:
+            _register_task_robot(str(robot_name), entry["robot"], source, f"{where}.robot")
+            descriptions[str(robot_name)] = entry["robot"]
         try:
             spec = robot_spec(str(robot_name))
         except ValueError as exc:
@@ -301,7 +315,7 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     default_robot = str(data.get("default_robot", next(iter(robots))))
     if default_robot not in robots:
         raise TaskError(f"default_robot: {default_robot!r} is not one of the task's robots "
-                        f"({', '.join(robots)}; known robots: {', '.join(ROBOT_NAMES)})")
+                        f"({', '.join(robots)}; known robots: {', '.join(known_robot_names())})")
 
     key_poses = str(data.get("key_poses", "demonstration"))
     if key_poses not in KEY_POSE_SOURCES:
@@ -321,7 +335,22 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
                 demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
                 key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)),
-                segmentation=dict(segmentation))
+                segmentation=dict(segmentation), robot_descriptions=descriptions)
+
+
+def _register_task_robot(name: str, entry: Any, source: Path | None, where: str) -> None:
+    """Register a task's own robot from its `robot:` entry (TaskError naming the key)."""
+    base = source.parent if source is not None else Path.cwd()
+    try:
+        if isinstance(entry, str):
+            description = load_robot_yaml(Path(entry) if Path(entry).is_absolute() else base / entry, name=name)
+        elif isinstance(entry, dict):
+            description = description_from_dict({**entry, "name": name}, base, where)
+        else:
+            raise TaskError(f"{where}: expected a robot YAML path or a mapping with urdf (and srdf, franka_hand)")
+        register_robot(description)
+    except DescriptionError as exc:
+        raise TaskError(f"{where}: {exc}" if not str(exc).startswith(where) else str(exc)) from None
 
 
 def segmentation_params(overrides: dict[str, Any]):

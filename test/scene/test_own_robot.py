@@ -1,0 +1,58 @@
+"""A robot of one's own end to end through the CLI: its URDF + SRDF and the Franka hand's flange on
+the command line -> `sample-poses --write` stores its base poses and description in a task copy ->
+`plan` solves from one of them -> `validate` passes the saved path. And a task's `robot:` entry
+refused naming its key."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from demo_planner_ros.cli import main as cli_main
+from demo_planner_ros.scene.robot_models import example_robot_data_share
+from demo_planner_ros.scene.task import TASKS_DIR, TaskError, load_task, task_from_dict
+
+XARM = example_robot_data_share() / "example-robot-data" / "robots" / "xarm_description"
+START = ["0", "-0.4928", "0", "1.257", "0", "1.7498", "0"]
+
+
+@pytest.fixture
+def shelf_1_copy(tmp_path):
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["demonstration"] = str((TASKS_DIR / data["demonstration"]).resolve())
+    path = tmp_path / "shelf_1.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_xarm7_from_its_urdf_on_the_command_line_plans_and_validates(shelf_1_copy, tmp_path, capsys):
+    assert cli_main(["sample-poses", "--task", str(shelf_1_copy), "--robot", "cli_xarm",
+                     "--robot-urdf", str(XARM / "urdf" / "xarm7.urdf"),
+                     "--robot-srdf", str(XARM / "srdf" / "xarm7.srdf"),
+                     "--franka-hand-flange", "link_eef", "--robot-start-q", *START, "--count", "1", "--write"]) == 0
+    stored = yaml.safe_load(shelf_1_copy.read_text())["robots"]["cli_xarm"]
+    assert stored["robot"]["franka_hand"]["flange"] == "link_eef" and len(stored["base_poses"]) == 1
+    assert load_task(shelf_1_copy).base_poses("cli_xarm")
+    path = tmp_path / "path.json"
+    assert cli_main(["plan", "--task", str(shelf_1_copy), "--robot", "cli_xarm", "--save-path", str(path),
+                     "--max-time", "60"]) == 0
+    assert json.loads(path.read_text())["robot"] == "cli_xarm"
+    capsys.readouterr()
+    assert cli_main(["validate", str(path)]) == 0
+    assert capsys.readouterr().out.startswith("valid:")
+
+
+def test_a_bad_robot_entry_names_its_key(tmp_path):
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["robots"]["mine"] = {"robot": {"urdf": str(tmp_path / "none.urdf")}, "base_poses": []}
+    with pytest.raises(TaskError, match=r"robots\.mine\.robot\.urdf: .*none\.urdf: no such file"):
+        task_from_dict(data, TASKS_DIR / "shelf_1.yaml")
+    data["robots"]["mine"] = {"robot": {"urdf": str(XARM / "urdf" / "xarm7.urdf"), "franka_hand": {"flange": "x"}},
+                              "base_poses": []}
+    with pytest.raises(TaskError, match=r"robots\.mine\.robot: franka_hand\.flange: link 'x' does not exist"):
+        task_from_dict(data, TASKS_DIR / "shelf_1.yaml")
+    data["robots"]["mine"] = {"robot": {"urdf": "a.urdf", "gripers": {}}, "base_poses": []}
+    with pytest.raises(TaskError, match=r"robots\.mine\.robot\.gripers: unknown key"):
+        task_from_dict(data, TASKS_DIR / "shelf_1.yaml")
