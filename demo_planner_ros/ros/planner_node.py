@@ -65,6 +65,8 @@ from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_res
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
+from demo_planner_ros.ros.robot_description import RobotDescriptionSource
+from demo_planner_ros.scene.description import DescriptionError
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Task, load_task
@@ -269,8 +271,12 @@ class PlannerNode(Node):
                         "empty = none.")).value
         cfg = self.config
         try:
+            self.descriptions = RobotDescriptionSource(self, cfg.robot, self.get_logger().error)
+        except DescriptionError as exc:
+            raise StartupError(f"robot_description: {exc}") from None
+        try:
             self.task: Task = load_task(cfg.task)
-            self.scene = Scene(self.task, cfg.robot or None, cfg.robot_pose_id)
+            self.scene = Scene(self.task, cfg.robot or self.descriptions.active, cfg.robot_pose_id)
         except ValueError as exc:
             raise StartupError(f"cannot load task {cfg.task!r}: {exc}") from None
         self.robot_name = self.scene.robot.spec.name
@@ -342,6 +348,8 @@ class PlannerNode(Node):
         return NodeConfig(**values)
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
+        if why := self.descriptions.on_set_parameters(params):
+            return SetParametersResult(successful=False, reason=why)
         for p in params:
             why = check_tunable(p.name, p.value)
             if why:
@@ -446,7 +454,8 @@ class PlannerNode(Node):
         except ValueError as exc:
             why = str(exc)
             raise RequestError(why if why.startswith("task:") else f"task: {why}") from None
-        robot = request.robot.strip() or ((cfg.robot or task.default_robot) if same_task else task.default_robot)
+        robot = request.robot.strip() or ((cfg.robot or self.descriptions.active or task.default_robot)
+                                          if same_task else task.default_robot)
         try:
             robot = robot_spec(robot).name
             poses = task.base_poses(robot)

@@ -87,7 +87,10 @@ class RobotDescription:
     def digest(self) -> str:
         """sha256 of everything the models are built from (cache key of the self-collision pairs)."""
         h = hashlib.sha256()
-        for part in (self.urdf, self.srdf or "", repr(self.finger_joints), self.gripper.link):
+        g = self.gripper
+        options = (self.finger_joints, g.link, g.placement.homogeneous.tolist(), g.clearance, self.start_q,
+                   self.acceleration_limits, self.branch_joints, self.hand_mounted_at)
+        for part in (self.urdf, self.srdf or "", repr(options)):
             h.update(part.encode("utf-8"))
             h.update(b"\0")
         return h.hexdigest()
