@@ -29,9 +29,8 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull
 
-from demo_planner_ros.scene.object_models import MODELS_DIR, ConvexMesh, read_obj, write_obj
+from demo_planner_ros.scene.object_models import MODELS_DIR, ConvexMesh, convex_hull, read_obj, write_obj
 from demo_planner_ros.scene.objects import object_type
 from demo_planner_ros.scene.robots import load_robot
 
@@ -45,20 +44,6 @@ HEADER = ("Convex hull of obj_0000{n}.obj (GuidedTAMPBenchmark, BSD 3-Clause, se
 
 def mesh_path(number: str) -> Path:
     return MESH_DIR / f"obj_0000{number}.obj"
-
-
-def convex_hull(vertices: np.ndarray) -> ConvexMesh:
-    """The hull's own vertices (in input order) and its triangles turned outward."""
-    hull = ConvexHull(vertices)
-    faces = hull.simplices.copy()
-    t = vertices[faces]
-    normals = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    inward = np.einsum("ij,ij->i", normals, hull.equations[:, :3]) < 0
-    faces[inward] = faces[inward][:, ::-1]
-    used = np.unique(faces)
-    index = np.full(len(vertices), -1, dtype=np.int64)
-    index[used] = np.arange(len(used))
-    return ConvexMesh(vertices[used], index[faces])
 
 
 def derive(number: str) -> ConvexMesh:

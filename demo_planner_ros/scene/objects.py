@@ -250,9 +250,22 @@ def _unsupported(type_id: str, why: str = "unknown object type") -> ValueError:
     return ValueError(f"{why} {type_id!r}; supported: {', '.join(SUPPORTED_OBJECT_IDS)}")
 
 
-@cache
+# Object types made at run time from a mesh and an SRDF (`scene.mesh_objects`), by type id.
+_REGISTERED: dict[str, ObjectType] = {}
+
+
+def register_object_type(object_type: ObjectType) -> None:
+    _REGISTERED[object_type.type_id] = object_type
+
+
 def object_type(type_id: str) -> ObjectType:
-    """The ObjectType of a benchmark id or alias (cached; the returned data is immutable)."""
+    """The ObjectType of a registered type, or of a benchmark id or alias (the data is immutable)."""
+    registered = _REGISTERED.get(type_id) if isinstance(type_id, str) else None
+    return registered if registered is not None else _builtin_object_type(type_id)
+
+
+@cache
+def _builtin_object_type(type_id: str) -> ObjectType:
     if not isinstance(type_id, str):
         raise _unsupported(repr(type_id))
     key = type_id.strip()

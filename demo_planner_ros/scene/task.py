@@ -40,6 +40,7 @@ import yaml
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
 from demo_planner_ros.scene.description import DescriptionError, description_from_dict, load_robot_yaml
+from demo_planner_ros.scene.objects import register_object_type
 from demo_planner_ros.scene.robots import known_robot_names, register_robot, robot_spec
 
 ROBOT_PLATFORM = "robot_platform"
@@ -91,6 +92,8 @@ class ObjectSpec:
     id: str
     type: str
     placements: tuple[Placement, ...]
+    # An object of one's own: {mesh, srdf, scale} as written (paths relative to the task file).
+    model: dict[str, Any] | None = None
 
 
 @dataclass
@@ -175,7 +178,7 @@ class Task:
             for f in self.furniture
         ]
         out["objects"] = [
-            {"id": o.id, "type": o.type,
+            {"id": o.id, "type": o.type, **(o.model or {}),
              "placements": [{"support": p.support, "pose": pose_to_dict(p.pose)} for p in o.placements]}
             for o in self.objects
         ]
@@ -232,16 +235,58 @@ def _pose(d: Any, where: str) -> pin.SE3:
         raise TaskError(f"{where}: bad pose: {exc}") from None
 
 
+TOP_KEYS = ("name", "description", "demonstration", "default_robot", "key_poses", "straight_carries",
+            "segmentation", "furniture", "objects", "sequence", "robots")
+FURNITURE_KEYS = ("id", "type", "pose", "params")
+OBJECT_KEYS = ("id", "type", "placements", "mesh", "srdf", "scale")
+PLACEMENT_KEYS = ("support", "pose")
+ROBOT_KEYS = ("robot", "sampling", "base_poses", "start_q")
+
+
+def _known_keys(d: Any, keys: tuple[str, ...], where: str) -> None:
+    """TaskError naming the first key of mapping `d` that the schema does not have."""
+    if isinstance(d, dict):
+        for key in d:
+            if key not in keys:
+                name = f"{where}.{key}" if where else str(key)
+                raise TaskError(f"{name}: unknown key (known: {', '.join(keys)})")
+
+
+def _mesh_object_type(o: dict, where: str, source: Path | None) -> dict[str, Any]:
+    """Register an object of one's own (`mesh` + `srdf` [+ `scale`]); its entry as written."""
+    from demo_planner_ros.scene.mesh_objects import ObjectModelError, mesh_object_cached
+
+    base = source.parent if source is not None else Path.cwd()
+    entry: dict[str, Any] = {}
+    for key in ("mesh", "srdf"):
+        value = _require(o, key, where, str)
+        entry[key] = value
+    scale = o.get("scale", 1.0)
+    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
+        raise TaskError(f"{where}.scale: expected a positive number (e.g. 0.001 for a mesh in mm), got {scale!r}")
+    if "scale" in o:
+        entry["scale"] = scale
+    paths = {k: Path(entry[k]) if Path(entry[k]).is_absolute() else base / entry[k] for k in ("mesh", "srdf")}
+    try:
+        made = mesh_object_cached(_require(o, "type", where, str), str(paths["mesh"]), str(paths["srdf"]), float(scale))
+    except ObjectModelError as exc:
+        raise TaskError(f"{where}: {exc}") from None
+    register_object_type(made.object_type)
+    return entry
+
+
 def task_from_dict(data: Any, source: Path | None = None) -> Task:
     """Validate a parsed task file; raises TaskError naming the first bad field."""
     if not isinstance(data, dict):
         raise TaskError("task file: expected a mapping at the top level")
+    _known_keys(data, TOP_KEYS, "")
     name = _require(data, "name", "", str)
     description = str(data.get("description", ""))
 
     furniture = []
     for i, f in enumerate(_require(data, "furniture", "", list)):
         where = f"furniture[{i}]"
+        _known_keys(f, FURNITURE_KEYS, where)
         furniture.append(FurnitureSpec(
             id=_require(f, "id", where, str), type=_require(f, "type", where, str),
             pose=_pose(_require(f, "pose", where, dict), f"{where}.pose"),
@@ -253,19 +298,22 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     objects = []
     for i, o in enumerate(_require(data, "objects", "", list)):
         where = f"objects[{i}]"
+        _known_keys(o, OBJECT_KEYS, where)
+        model = _mesh_object_type(o, where, source) if isinstance(o, dict) and ("mesh" in o or "srdf" in o) else None
         placements = []
         raw_placements = _require(o, "placements", where, list)
         if len(raw_placements) < 2:
             raise TaskError(f"{where}.placements: needs at least a start and a goal placement")
         for k, p in enumerate(raw_placements):
             pw = f"{where}.placements[{k}]"
+            _known_keys(p, PLACEMENT_KEYS, pw)
             support = _require(p, "support", pw, str)
             if support != ROBOT_PLATFORM and support not in furniture_ids:
                 raise TaskError(f"{pw}.support: unknown support {support!r} "
                                 f"(furniture ids: {', '.join(furniture_ids)}, or {ROBOT_PLATFORM})")
             placements.append(Placement(support, _pose(_require(p, "pose", pw, dict), f"{pw}.pose")))
         objects.append(ObjectSpec(_require(o, "id", where, str), _require(o, "type", where, str),
-                                  tuple(placements)))
+                                  tuple(placements), model))
     if not objects:
         raise TaskError("objects: a task needs at least one object")
     object_ids = [o.id for o in objects]
@@ -291,6 +339,7 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     descriptions: dict[str, Any] = {}
     for robot_name, entry in _require(data, "robots", "", dict).items():
         where = f"robots.{robot_name}"
+        _known_keys(entry, ROBOT_KEYS, where)
         if isinstance(entry, dict) and "robot" in entry:
             _register_task_robot(str(robot_name), entry["robot"], source, f"{where}.robot")
             descriptions[str(robot_name)] = entry["robot"]

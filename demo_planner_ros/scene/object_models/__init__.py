@@ -96,9 +96,42 @@ def write_obj(path: str | Path, mesh: ConvexMesh, header: str) -> None:
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-@functools.cache
+def convex_hull(vertices: np.ndarray) -> ConvexMesh:
+    """The hull's own vertices (in input order) and its triangles turned outward (qhull)."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(vertices)
+    faces = hull.simplices.copy()
+    t = vertices[faces]
+    normals = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    inward = np.einsum("ij,ij->i", normals, hull.equations[:, :3]) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    used = np.unique(faces)
+    index = np.full(len(vertices), -1, dtype=np.int64)
+    index[used] = np.arange(len(used))
+    return ConvexMesh(vertices[used], index[faces])
+
+
+# Models made at run time (objects of one's own, `scene.mesh_objects`), by a name that is unique to
+# their content: consumers cache by name.
+_REGISTERED: dict[str, ConvexMesh] = {}
+
+
+def register_convex_model(name: str, mesh: ConvexMesh) -> None:
+    mesh.vertices.setflags(write=False)
+    mesh.faces.setflags(write=False)
+    _REGISTERED[name] = mesh
+
+
 def convex_model(name: str) -> ConvexMesh:
-    """The shipped model `name` (file name in this folder), read once; arrays are read-only."""
+    """The model `name`: registered at run time, or shipped (file name in this folder, read once);
+    arrays are read-only."""
+    registered = _REGISTERED.get(name)
+    return registered if registered is not None else _shipped_model(name)
+
+
+@functools.cache
+def _shipped_model(name: str) -> ConvexMesh:
     path = MODELS_DIR / name
     if path.parent != MODELS_DIR or not path.is_file():
         raise FileNotFoundError(f"no object model {name!r} in {MODELS_DIR}")
