@@ -3,10 +3,12 @@
 Nothing here imports pyhpp: the adapter runs this in-process, the worker reads the result.
 
 What is written (all in one folder):
-- the robot: our generated URDF as is (meshes by `package://example-robot-data/...`), and an SRDF
-  with our disabled self-collision pairs, the gripper (`<gripper name="gripper">` on the gripper
-  link at `RobotSpec.gripper_placement`, clearance `RobotSpec.gripper_clearance`) and, for a robot
-  with a platform, its contact surface;
+- the robot: the URDF it was built from (a built-in one's generated file, meshes by
+  `package://example-robot-data/...`; a description's with its meshes resolved to files), its
+  collision meshes replaced by the hulls our checker uses, and an SRDF with the self-collision
+  pairs our checker leaves out (the description's SRDF's, or those computed for it), the gripper
+  (`<gripper name="gripper">` on the gripper link at `RobotSpec.gripper_placement`, clearance
+  `RobotSpec.gripper_clearance`) and, for a robot with a platform, its contact surface;
 - each furniture piece: one link per collision shape (named after the shape, so the tunnel's
   robot-ignored walls can be found by link name), anchored at identity because our shapes and
   surfaces are already in the world frame; its support polygons as SRDF `<contact>`s;
@@ -33,7 +35,7 @@ import pinocchio as pin
 
 from demo_planner_ros.geometry import xyzquat_from_se3
 from demo_planner_ros.scene.object_models import convex_model
-from demo_planner_ros.scene.robot_models import MODELS_DIR
+from demo_planner_ros.scene.robots import robot_disabled_pairs_srdf, robot_urdf
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import Placement
 from demo_planner_ros.scene.types import ContactSurface, Shape
@@ -113,7 +115,7 @@ def _robot_urdf_with_hulls(robot, out: Path) -> Path:
 
     HPP would otherwise check the meshes themselves; the UR5's are not convex, and HPP found paths
     through the space between a mesh and its hull that our validation then refused."""
-    tree = ET.parse(MODELS_DIR / f"{robot.spec.name}.urdf")
+    tree = ET.ElementTree(ET.fromstring(robot_urdf(robot.spec.name)))
     geometries = {g.name: g for g in robot.collision_model.geometryObjects}
     for link in tree.getroot().iter("link"):
         for k, collision in enumerate(link.findall("collision")):
@@ -215,7 +217,7 @@ def _export_robot(scene: Scene, out: Path, gripper_clearance: float | None) -> d
     spec = robot.spec
     clearance = spec.gripper_clearance if gripper_clearance is None else float(gripper_clearance)
     root = ET.Element("robot", name=spec.name)
-    for pair in ET.parse(MODELS_DIR / f"{spec.name}.srdf").getroot().iter("disable_collisions"):
+    for pair in ET.fromstring(robot_disabled_pairs_srdf(spec.name)).iter("disable_collisions"):
         ET.SubElement(root, "disable_collisions", link1=pair.get("link1"), link2=pair.get("link2"),
                       reason=pair.get("reason") or "")
     gripper = ET.SubElement(root, "gripper", name=GRIPPER_NAME, clearance=_fmt([clearance]))

@@ -149,6 +149,9 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also draw this bag's object trajectories and its grasp and release poses")
     parser.add_argument("--task", default=None, help="task YAML to use instead of the one the path names")
     parser.add_argument("--title", default=None, help="heading shown on the page")
+    parser.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
+                        help="a directory holding packages for the robot's package:// meshes (repeatable; "
+                             "AMENT_PREFIX_PATH and ROS_PACKAGE_PATH are searched too)")
     parser.add_argument("--check", action="store_true",
                         help="then open it in headless Chromium with the network blocked and print how long "
                              "it took to draw at t=0 and t=end and which requests it tried")

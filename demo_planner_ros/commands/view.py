@@ -6,6 +6,7 @@ import argparse
 import time
 
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
+from demo_planner_ros.scene.package_paths import add_mesh_paths
 from demo_planner_ros.visualization.browser import offline_browser
 from demo_planner_ros.visualization.plan_page import write_plan_page
 
@@ -17,6 +18,7 @@ def describe(info) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    add_mesh_paths(args.mesh_path)
     demonstration = None
     if args.demonstration:
         contents = read_demonstration_bag(args.demonstration)

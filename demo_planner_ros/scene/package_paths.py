@@ -1,10 +1,11 @@
 """Where `package://` and `file://` URIs of a robot description point, the way ROS resolves them.
 
 `package://NAME/rest` is `<dir>/NAME/rest` for the first directory that holds NAME among, in order:
-the caller's mesh paths (`--mesh-path`), `<prefix>/share` of every AMENT_PREFIX_PATH entry (ROS 2),
-every ROS_PACKAGE_PATH entry and its parent (ROS 1 lists package folders themselves), and the
-example-robot-data wheel's `share` (our built-in robots' meshes). `file://` URIs and plain paths
-are file paths; relative ones are taken from `base_dir` (the description's folder).
+the description's mesh paths, the process's (`--mesh-path`, `add_mesh_paths`), `<prefix>/share` of
+every AMENT_PREFIX_PATH entry (ROS 2), every ROS_PACKAGE_PATH entry and its parent (ROS 1 lists
+package folders themselves), and the example-robot-data wheel's `share` (our built-in robots'
+meshes). `file://` URIs and plain paths are file paths; relative ones are taken from `base_dir`
+(the description's folder).
 """
 
 from __future__ import annotations
@@ -20,9 +21,18 @@ class UnresolvedUriError(ValueError):
     """A URI that names no existing file."""
 
 
+# Folders given once for the whole process (a command's --mesh-path), searched after a
+# description's own mesh paths.
+_PROCESS_MESH_PATHS: list[Path] = []
+
+
+def add_mesh_paths(paths: Sequence[str | os.PathLike]) -> None:
+    _PROCESS_MESH_PATHS.extend(Path(p).resolve() for p in paths)
+
+
 def package_dirs(mesh_paths: Sequence[str | os.PathLike] = ()) -> list[Path]:
     """Directories that may hold ROS packages, in search order (existing ones only, no repeats)."""
-    dirs: list[Path] = [Path(p) for p in mesh_paths]
+    dirs: list[Path] = [Path(p) for p in mesh_paths] + list(_PROCESS_MESH_PATHS)
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
         if prefix:
             dirs.append(Path(prefix) / "share")

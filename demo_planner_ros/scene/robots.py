@@ -258,6 +258,8 @@ class _Template:
     finger_q_indices: tuple[int, ...]
     arm_q_indices: tuple[int, ...]
     spec: RobotSpec
+    urdf: str                  # what the models were built from (meshes resolved for a description)
+    pairs_srdf: str            # the disable_collisions pairs applied (the SRDF's, or computed)
 
 
 def _fuse_capsules(geom: pin.GeometryModel) -> None:
@@ -573,6 +575,7 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
         base_geometry_ids=tuple(i for i, g in enumerate(objs) if g.parentJoint == 0),
         finger_q_indices=tuple(q_index(j) for j in spec.finger_joint_names),
         arm_q_indices=tuple(q_index(j) for j in spec.arm_joint_names), spec=spec,
+        urdf=d.urdf, pairs_srdf=srdf,
     )
 
 
@@ -583,6 +586,18 @@ def _template(name: str, exact_meshes: bool, digest: str = "") -> _Template:
         return _build(_builtin_description(_SPECS[name]), _SPECS[name], exact_meshes)
     spec = _REGISTERED[name]
     return _build(spec.description, spec, exact_meshes)
+
+
+def robot_urdf(name: str) -> str:
+    """The URDF text robot `name` is built from (its meshes as URIs or absolute paths)."""
+    spec = robot_spec(name)
+    return _template(spec.name, False, spec.digest).urdf
+
+
+def robot_disabled_pairs_srdf(name: str) -> str:
+    """An SRDF of the self-collision pairs robot `name` leaves unchecked (from its SRDF or computed)."""
+    spec = robot_spec(name)
+    return _template(spec.name, False, spec.digest).pairs_srdf
 
 
 def register_robot(description: RobotDescription) -> RobotSpec:

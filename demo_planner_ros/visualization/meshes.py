@@ -17,7 +17,8 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull
 
 from demo_planner_ros.scene.collision import coal_geometry
-from demo_planner_ros.scene.robot_models import MODELS_DIR, example_robot_data_share
+from demo_planner_ros.scene.package_paths import package_dirs
+from demo_planner_ros.scene.robots import robot_spec, robot_urdf
 from demo_planner_ros.scene.types import Shape
 
 # Faces kept per visual mesh of a robot link. 1500 keeps the Panda's silhouettes (fingers, joint
@@ -117,12 +118,23 @@ def shape_mesh(shape: Shape) -> TriangleMesh:
     return TriangleMesh(vertices.astype(np.float32), mesh.faces)
 
 
-@functools.cache
 def robot_visuals(robot_name: str) -> tuple[pin.Model, tuple[RobotVisual, ...]]:
-    """The robot's URDF model at identity base pose and its visual geometries, meshed (cached)."""
-    urdf = str(MODELS_DIR / f"{robot_name}.urdf")
-    model = pin.buildModelFromUrdf(urdf)
-    visual = pin.buildGeomFromUrdf(model, urdf, pin.VISUAL, package_dirs=[str(example_robot_data_share())])
+    """The robot's URDF model at identity base pose and its visual geometries, meshed (cached per
+    description). package:// meshes resolve through `scene.package_paths` (--mesh-path,
+    AMENT_PREFIX_PATH, ROS_PACKAGE_PATH, example-robot-data); a description's are files already."""
+    spec = robot_spec(robot_name)
+    return _robot_visuals(spec.name, spec.digest)
+
+
+@functools.cache
+def _robot_visuals(robot_name: str, digest: str) -> tuple[pin.Model, tuple[RobotVisual, ...]]:
+    urdf = robot_urdf(robot_name)
+    model = pin.buildModelFromXML(urdf)
+    try:
+        visual = pin.buildGeomFromUrdfString(model, urdf, pin.VISUAL, package_dirs=[str(p) for p in package_dirs()])
+    except (RuntimeError, ValueError) as exc:
+        raise ValueError(f"robot {robot_name}: its visual meshes cannot be loaded ({exc}); give their "
+                         "package folders with --mesh-path, AMENT_PREFIX_PATH or ROS_PACKAGE_PATH") from None
     out = []
     for g in visual.geometryObjects:
         # coal's mesh loader has applied the URDF mesh scale already.

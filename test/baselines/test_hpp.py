@@ -131,6 +131,23 @@ def test_exported_robot_collides_with_our_hulls_not_its_meshes(tmp_path):
     assert meshes >= 7                          # six UR5 links and the Franka hand's
 
 
+def test_a_description_robot_is_exported_from_its_own_urdf_and_pairs(tmp_path):
+    """The xArm7 (config/robots/xarm7.yaml): HPP gets its URDF with our hand and our hulls, and the
+    pairs our checker leaves out, the SRDF's and the hand's."""
+    scene = Scene(load_task("shelf_1"), "xarm7", 0)
+    exported = export_scene(scene, tmp_path)
+    urdf = ET.parse(exported.spec["robot"]["urdf"]).getroot()
+    links = {link.get("name") for link in urdf.iter("link")}
+    assert {"link1", "link7", "link_eef", "panda_hand", "panda_leftfinger"} <= links
+    meshes = [m.get("filename") for m in urdf.iter("mesh")]
+    assert any(Path(f).name == "hull_link3_0.stl" for f in meshes)
+    srdf = ET.parse(tmp_path / exported.spec["robot"]["srdf"]).getroot()
+    pairs = {frozenset((p.get("link1"), p.get("link2"))) for p in srdf.iter("disable_collisions")}
+    assert frozenset(("link7", "panda_hand")) in pairs and frozenset(("link1", "link3")) in pairs
+    assert frozenset(("link2", "link5")) not in pairs
+    assert exported.spec["robot"]["joint_names"][:7] == [f"joint{i}" for i in range(1, 8)]
+
+
 def test_solves_tiny_task_and_passes_validation(tiny_task):
     problem = _problem(tiny_task)
     outcome = plan_with_hpp(problem, 2, Termination(max_time=30), PlannerConfig())
