@@ -30,9 +30,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.scene.mesh_objects import coal_convex, hand_in_gripper_frame, mesh_bvh
 from demo_planner_ros.scene.object_models import MODELS_DIR, ConvexMesh, convex_hull, read_obj, write_obj
 from demo_planner_ros.scene.objects import object_type
-from demo_planner_ros.scene.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 MESH_DIR = ROOT / "data" / "gtamp" / "ycbv" / "meshes"
@@ -58,38 +58,10 @@ def model_text(number: str, mesh: ConvexMesh, directory: Path) -> str:
 
 
 # ----------------------------------------------------------------------------- grasp measurement
-def _coal_mesh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
-    bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(faces), len(vertices))
-    bvh.addVertices(np.asarray(vertices, dtype=float))
-    bvh.addTriangles(np.asarray(faces, dtype=np.int32))
-    bvh.endModel()
-    return bvh
-
-
-def _coal_convex(mesh: ConvexMesh) -> coal.ConvexBase:
-    points = coal.StdVec_Vec3s()
-    for p in mesh.vertices:
-        points.append(np.asarray(p, dtype=float))
-    return coal.Convex.convexHull(points, False, "")
-
-
-def _hand_in_gripper_frame() -> list[tuple[str, coal.CollisionGeometry, pin.SE3]]:
-    """Hand and finger geometries of the Panda with the fingers open, in the gripper frame."""
-    robot = load_robot("panda")
-    q = robot.start_configuration(fingers_open=True)
-    data, gdata = robot.model.createData(), robot.collision_model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata)
-    gripper = data.oMf[robot.gripper_frame_id]
-    return [(robot.collision_model.geometryObjects[i].name, robot.collision_model.geometryObjects[i].geometry,
-             gripper.actInv(gdata.oMg[i])) for i in robot.hand_geometry_ids]
-
-
 def clearance(hand, geometry: coal.CollisionGeometry, handle: pin.SE3) -> tuple[bool, float]:
     """(collides, smallest distance in m) of the hand on `handle` against `geometry` (object frame)."""
     hits, nearest = False, np.inf
-    for _name, part, in_gripper in hand:
+    for part, in_gripper in hand:
         pose = handle * in_gripper
         result = coal.CollisionResult()
         hits |= bool(coal.collide(part, pose, geometry, pin.SE3.Identity(), coal.CollisionRequest(), result))
@@ -100,13 +72,13 @@ def clearance(hand, geometry: coal.CollisionGeometry, handle: pin.SE3) -> tuple[
 
 
 def grasp_table(models: dict[str, ConvexMesh]) -> list[str]:
-    hand = _hand_in_gripper_frame()
+    hand = hand_in_gripper_frame()
     rows = ["| object | handle | free with mesh | free with hull | clearance mesh (mm) | clearance hull (mm) |",
             "|---|---|---|---|---|---|"]
     blocked_by_hull = []
     for number in OBJECTS:
         vertices, faces = read_obj(mesh_path(number), MESH_SCALE)
-        mesh, hull = _coal_mesh(vertices, faces), _coal_convex(models[number])
+        mesh, hull = mesh_bvh(vertices, faces), coal_convex(models[number])
         for handle in object_type(f"YCBV_{number}").handles:
             mesh_hit, mesh_d = clearance(hand, mesh, handle.placement)
             hull_hit, hull_d = clearance(hand, hull, handle.placement)
@@ -169,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
               f"half-extents {np.round((hi - lo) / 2 * 1e3, 2).tolist()} mm, worst mesh vertex "
               f"{outside_distance(model, vertices) * 1e3:+.6f} mm outside")
         if not args.no_table:
-            gap = looseness(model, _coal_mesh(vertices, faces)) * 1e3
+            gap = looseness(model, mesh_bvh(vertices, faces)) * 1e3
             print(f"  model surface to mesh (5000 samples): median {np.median(gap):.2f} mm, "
                   f"95 % {np.percentile(gap, 95):.2f} mm, max {gap.max():.2f} mm")
     if not args.no_table:

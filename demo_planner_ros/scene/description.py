@@ -145,7 +145,8 @@ def _se3(xyz, quat_xyzw, what: str) -> pin.SE3:
     return pin.SE3(pin.Quaternion(q).toRotationMatrix(), np.asarray(xyz, dtype=float))
 
 
-def _position_element(el: ET.Element, what: str) -> pin.SE3:
+def srdf_position(el: ET.Element, what: str) -> pin.SE3:
+    """An HPP SRDF `<position>`: the text form (scalar first) or the xyz=/xyzw=/wxyz=/rpy= attributes."""
     def numbers(attr: str, n: int) -> list[float]:
         try:
             v = [float(t) for t in el.get(attr, "").split()]
@@ -181,7 +182,7 @@ def srdf_gripper(srdf_root: ET.Element, links: set[str]) -> GripperFrame | None:
     if link not in links:
         raise DescriptionError(f"{what}: link {link!r} does not exist in the URDF")
     position = el.find("position")
-    placement = pin.SE3.Identity() if position is None else _position_element(position, f"{what} <position>")
+    placement = pin.SE3.Identity() if position is None else srdf_position(position, f"{what} <position>")
     try:
         clearance = float(el.get("clearance", franka_hand.CLEARANCE))
     except ValueError:

@@ -33,6 +33,16 @@ class UnsupportedChainError(ValueError):
     """A joint on the chain that is not a one-axis revolute or prismatic joint."""
 
 
+def chain_joints(model: pin.Model, frame_id: int) -> list[int]:
+    """Joint ids from the root to the frame's joint, in that order (empty: fixed to the root)."""
+    joints = []
+    joint = model.frames[frame_id].parentJoint
+    while joint > 0:
+        joints.append(joint)
+        joint = model.parents[joint]
+    return joints[::-1]
+
+
 @dataclass(frozen=True)
 class ChainModel:
     """The kinematic chain from the world to one frame, as flat arrays for the compiled kernel."""
@@ -53,12 +63,7 @@ class ChainModel:
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model, frame_id: int) -> ChainModel:
-        joints = []
-        joint = model.frames[frame_id].parentJoint
-        while joint > 0:
-            joints.append(joint)
-            joint = model.parents[joint]
-        joints.reverse()
+        joints = chain_joints(model, frame_id)
         axes, kinds = [], []
         for j in joints:
             name = model.joints[j].shortname()

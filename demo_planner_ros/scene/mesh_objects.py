@@ -79,10 +79,10 @@ def read_mesh(path: Path, scale: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _position(el: ET.Element, what: str) -> pin.SE3:
-    from demo_planner_ros.scene.description import DescriptionError, _position_element
+    from demo_planner_ros.scene.description import DescriptionError, srdf_position
 
     try:
-        return _position_element(el, what)
+        return srdf_position(el, what)
     except DescriptionError as exc:
         raise ObjectModelError(str(exc)) from None
 
@@ -143,7 +143,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _bvh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
+def mesh_bvh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
     bvh = coal.BVHModelOBBRSS()
     bvh.beginModel(len(faces), len(vertices))
     bvh.addVertices(np.asarray(vertices, dtype=float))
@@ -152,7 +152,7 @@ def _bvh(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
     return bvh
 
 
-def _coal_convex(mesh: ConvexMesh) -> coal.ConvexBase:
+def coal_convex(mesh: ConvexMesh) -> coal.ConvexBase:
     points = coal.StdVec_Vec3s()
     for p in mesh.vertices:
         points.append(np.asarray(p, dtype=float))
@@ -217,14 +217,14 @@ def mesh_object(type_id: str, mesh_path: Path, srdf_path: Path, scale: float = 1
     hull = convex_hull(vertices)
     usable = [h for h in handles if h.clearance <= GRIPPER_CLEARANCE + 1e-12]
     hand = hand_in_gripper_frame()
-    mesh = _bvh(vertices, faces)
+    mesh = mesh_bvh(vertices, faces)
     free_with_mesh = {h.name for h in usable if not hand_collides(hand, [mesh], h.placement)}
     hull_blocks = tuple(h.name for h in usable
-                        if h.name in free_with_mesh and hand_collides(hand, [_coal_convex(hull)], h.placement))
+                        if h.name in free_with_mesh and hand_collides(hand, [coal_convex(hull)], h.placement))
     models = [hull]
     if hull_blocks:
         models = decompose(vertices, faces)
-    geometries = [_coal_convex(m) for m in models]
+    geometries = [coal_convex(m) for m in models]
     blocked = tuple(h.name for h in usable if h.name in free_with_mesh and hand_collides(hand, geometries, h.placement))
     digest = hashlib.sha256(vertices.tobytes() + faces.tobytes()).hexdigest()[:16]
     shapes = []

@@ -491,12 +491,7 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
     if not model.existFrame(d.gripper.link) or model.frames[model.getFrameId(d.gripper.link)].type != pin.BODY:
         raise DescriptionError(f"{d.source}: gripper link {d.gripper.link!r} does not exist in the URDF")
     hand = model.getFrameId(d.gripper.link)
-    chain = []
-    joint = model.frames[hand].parentJoint
-    while joint > 0:
-        chain.append(joint)
-        joint = model.parents[joint]
-    chain.reverse()
+    chain = ik_kernel.chain_joints(model, hand)
     if not chain:
         raise DescriptionError(f"{d.source}: no chain of joints from the base to the gripper link "
                                f"{d.gripper.link!r} (it is fixed to the root)")
