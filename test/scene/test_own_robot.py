@@ -12,6 +12,8 @@ import yaml
 
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.scene.robot_models import example_robot_data_share
+from demo_planner_ros.scene.robots import ROBOTS_DIR
+from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import TASKS_DIR, TaskError, load_task, task_from_dict
 
 XARM = example_robot_data_share() / "example-robot-data" / "robots" / "xarm_description"
@@ -56,3 +58,18 @@ def test_a_bad_robot_entry_names_its_key(tmp_path):
     data["robots"]["mine"] = {"robot": {"urdf": "a.urdf", "gripers": {}}, "base_poses": []}
     with pytest.raises(TaskError, match=r"robots\.mine\.robot\.gripers: unknown key"):
         task_from_dict(data, TASKS_DIR / "shelf_1.yaml")
+
+
+def test_a_robot_yaml_names_the_robot_on_the_command_line_and_in_a_task(tmp_path, capsys):
+    """`--robot FILE.yaml` plans as the bundled name does; a task's `robot:` entry naming the same
+    YAML registers it under the task's own name, with that entry's base poses."""
+    yaml_path = ROBOTS_DIR / "xarm7.yaml"
+    assert cli_main(["plan", "--task", "shelf_1", "--robot", str(yaml_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["success"] is True
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["robots"] = {"task_arm": {"robot": str(yaml_path), "base_poses": data["robots"]["xarm7"]["base_poses"]}}
+    data["default_robot"] = "task_arm"
+    task = task_from_dict(data, tmp_path / "shelf_1.yaml")
+    scene = Scene(task)
+    assert scene.robot.spec.name == "task_arm" and scene.robot.spec.arm_joint_names[0] == "joint1"
+    assert task.to_dict()["robots"]["task_arm"]["robot"] == str(yaml_path)
