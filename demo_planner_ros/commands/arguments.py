@@ -104,7 +104,7 @@ def add_robot_description_arguments(parser: argparse.ArgumentParser) -> None:
                        help="the hand's pose in the flange link (m, rad; default identity)")
     group.add_argument("--robot-start-q", type=float, nargs="+", default=None, metavar="Q",
                        help="start configuration of the arm joints (default: the SRDF's group_state "
-                            "'ready' or 'home', else zeros)")
+                            "'ready', 'home' or 'default', else zeros)")
     group.add_argument("--mesh-path", action="append", default=[], metavar="DIR",
                        help="a directory holding packages for package:// mesh URIs (repeatable; also "
                             "AMENT_PREFIX_PATH and ROS_PACKAGE_PATH are searched)")

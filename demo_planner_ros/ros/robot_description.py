@@ -24,7 +24,7 @@ from demo_planner_ros.scene.robots import register_robot
 
 _DESCRIPTIONS = {
     "robot_description": "URDF of the robot (MoveIt's name); empty = a bundled or built-in robot.",
-    "robot_description_semantic": "SRDF: disable_collisions pairs, HPP <gripper>, group_state 'ready'/'home' "
+    "robot_description_semantic": "SRDF: disable_collisions pairs, HPP <gripper>, group_state 'ready'/'home'/'default' "
                                   "(the start); may be empty.",
     "franka_hand_flange": "Link of robot_description that carries our Franka hand (a bare arm); empty = none.",
     "robot_description_topic": "Latched std_msgs/String topic of URDFs (robot_state_publisher's); empty = none.",

@@ -405,11 +405,11 @@ def derive_branch_joints(model: pin.Model, chain: list[int], lower: np.ndarray, 
     return tuple(out)
 
 
-START_STATES = ("ready", "home")   # SRDF group_state names taken as the start, in this order
+START_STATES = ("ready", "home", "default")   # SRDF group_state names taken as the start, in this order
 
 
 def _srdf_start(d: RobotDescription, arm: tuple[str, ...]) -> tuple[float, ...] | None:
-    """The arm joints of the SRDF's group_state 'ready' (else 'home'), joints it omits at 0."""
+    """The arm joints of the SRDF's first group_state of START_STATES, joints it omits at 0."""
     if not d.srdf:
         return None
     states = {s.get("name"): s for s in ET.fromstring(d.srdf).findall("group_state")}

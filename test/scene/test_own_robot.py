@@ -73,3 +73,26 @@ def test_a_robot_yaml_names_the_robot_on_the_command_line_and_in_a_task(tmp_path
     scene = Scene(task)
     assert scene.robot.spec.name == "task_arm" and scene.robot.spec.arm_joint_names[0] == "joint1"
     assert task.to_dict()["robots"]["task_arm"]["robot"] == str(yaml_path)
+
+
+def test_a_robot_with_its_own_fingers_and_an_hpp_gripper_plans(tmp_path):
+    """example-robot-data's Panda as a MoveIt user has it: its URDF's own hand and fingers, its SRDF's
+    35 disabled pairs and group_state 'default' (the start), plus HPP's <gripper> for the grasp frame."""
+    erd = example_robot_data_share() / "example-robot-data" / "robots" / "panda_description"
+    srdf = (erd / "srdf" / "panda.srdf").read_text().replace("</robot>", (
+        '<gripper name="hand" clearance="0.08"><link name="panda_hand"/>'
+        "<position>0 0 0.12 0.5 -0.5 -0.5 -0.5</position></gripper></robot>"))
+    (tmp_path / "panda.srdf").write_text(srdf)
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["demonstration"] = str((TASKS_DIR / data["demonstration"]).resolve())
+    data["robots"] = {"erd_panda": {"robot": {"urdf": str(erd / "urdf" / "panda.urdf"), "srdf": "panda.srdf"},
+                                    "base_poses": data["robots"]["panda"]["base_poses"][:1]}}
+    data["default_robot"] = "erd_panda"
+    task = tmp_path / "shelf_1.yaml"
+    task.write_text(yaml.safe_dump(data))
+    spec = Scene(load_task(task)).robot.spec
+    assert spec.finger_joint_names == ("panda_finger_joint1", "panda_finger_joint2")
+    assert spec.start_q[3] == pytest.approx(-2.356194, abs=1e-5)       # group_state 'default'
+    path = tmp_path / "path.json"
+    assert cli_main(["plan", "--task", str(task), "--save-path", str(path)]) == 0
+    assert cli_main(["validate", str(path)]) == 0
