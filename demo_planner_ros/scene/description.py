@@ -30,7 +30,7 @@ import functools
 import hashlib
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +81,6 @@ class RobotDescription:
     base_dir: Path | None = None                   # relative mesh paths start here
     source: str = "robot_description"
     hand_mounted_at: str | None = None             # flange link carrying our Franka hand
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @functools.cached_property
     def digest(self) -> str:
