@@ -1,7 +1,7 @@
 """The planner node given a robot the ROS way: the xArm7's URDF and SRDF as the robot_description /
 robot_description_semantic parameters (our Franka hand at its flange), a plan over real DDS; then a
 bad description by parameter and by the /robot_description topic, each refused with its reason,
-and the node serving the next request with the robot it had."""
+and the node serving the next request with the robot it had; then a good one on the topic."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from std_msgs.msg import String
 
 from demo_planner_ros.ros.qos import LATCHED_QOS
 from demo_planner_ros.scene.robot_models import example_robot_data_share
+from demo_planner_ros.scene.robots import load_robot
 from demo_planner_ros.scene.task import TASKS_DIR
 from ros_harness import TIMEOUT_S, ServedNode, unique_suffix
 
@@ -55,6 +56,15 @@ def test_robot_description_parameters_and_topic(ros_domain, tmp_path):
         assert served.node.descriptions.active == "my_xarm"
 
         result = _plan(served)          # the robot it had
+        assert result.success, result.message
+
+        # A good one on the topic (robot_state_publisher's way) replaces it: joint 1 slower.
+        urdf = (XARM / "urdf" / "xarm7.urdf").read_text()
+        slower = urdf.replace('velocity="3.14"', 'velocity="2.5"', 1)      # the first <limit>: joint1's
+        assert slower != urdf
+        publisher.publish(String(data=slower))
+        assert served.client.spin_until(lambda: load_robot("my_xarm").velocity_limits[0] == 2.5, TIMEOUT_S)
+        result = _plan(served)
         assert result.success, result.message
     finally:
         served.close()
