@@ -56,7 +56,7 @@ from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import TimedTrajectory, TimingParams, time_parameterize
 from demo_planner_ros.planning.validation import validate_path
-from demo_planner_ros.scene.collision import interpolate
+from demo_planner_ros.scene.joint_space import interpolate
 from demo_planner_ros.scene.scene import Grasp, Scene
 
 KILL_MARGIN = 1.0          # s after the time limit before the worker is killed
@@ -366,7 +366,7 @@ def plan_with_hpp(problem: DemonstrationProblem, seed: int, termination: Termina
                                             config.validation.max_waypoint_step)
         report = validate_path(path, config.validation, task=problem.scene.task, max_problems=MAX_PROBLEMS)
         outcome.profile["validate_s"] = time.perf_counter() - validate_start
-        outcome.path_length = path_length(path.configurations())
+        outcome.path_length = path_length(path.configurations(), problem.scene.robot.space)
         outcome.path_length_before_shortcut = outcome.path_length
         outcome.num_grasps = grasps
         if not report.valid:

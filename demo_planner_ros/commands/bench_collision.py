@@ -16,8 +16,8 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.joint_space import interpolate
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 

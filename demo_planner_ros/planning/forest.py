@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from demo_planner_ros.scene.joint_space import BOUNDED, JointSpace
+
 
 @dataclass
 class Edge:
@@ -34,9 +36,11 @@ _MASKED_SEARCH_TREES = 8
 
 class _StateNodes:
     """Growable contiguous storage of the nodes of one state, with each node's squared norm so
-    that distance ranking is one matrix-vector product (|x|^2 - 2 x.q, the same order as |x - q|^2)."""
+    that distance ranking is one matrix-vector product (|x|^2 - 2 x.q, the same order as |x - q|^2).
+    In a space with continuous joints the ranking is the squared distance itself (wrapped)."""
 
-    def __init__(self, nq: int, capacity: int = 256):
+    def __init__(self, nq: int, capacity: int = 256, space: JointSpace = BOUNDED):
+        self.space = space
         self.q = np.empty((capacity, nq))
         self.sq_norm = np.empty(capacity)
         self.ids = np.empty(capacity, dtype=np.int64)
@@ -53,8 +57,11 @@ class _StateNodes:
         self.count += 1
 
     def ranking(self, q: np.ndarray) -> np.ndarray:
-        """|x - q|^2 - |q|^2 for every stored x: ranks nodes by distance to q."""
+        """|x - q|^2 - |q|^2 for every stored x (|x - q|^2 where joints wrap): ranks nodes by distance to q."""
         n = self.count
+        if self.space.wrapping:
+            d = self.space.difference(q, self.q[:n])
+            return np.einsum("ij,ij->i", d, d)
         return self.sq_norm[:n] - 2.0 * (self.q[:n] @ q)
 
 
@@ -65,9 +72,10 @@ class Forest:
     q: list[np.ndarray] = field(default_factory=list)
     state: list[int] = field(default_factory=list)
     edges: list[list[Edge]] = field(default_factory=list)
+    space: JointSpace = BOUNDED          # how node distances are measured (continuous joints wrap)
 
     def __post_init__(self) -> None:
-        self._by_state = [_StateNodes(self.nq) for _ in range(self.num_states)]
+        self._by_state = [_StateNodes(self.nq, space=self.space) for _ in range(self.num_states)]
         self._tree_root = np.empty(0, dtype=np.int64)
         self._node_tree_array = np.empty(64, dtype=np.int64)
         self._state_roots: list[set[int]] = [set() for _ in range(self.num_states)]
@@ -102,7 +110,7 @@ class Forest:
 
     def connect(self, a: int, b: int, via: tuple[tuple[np.ndarray, int], ...] = ()) -> None:
         """Add the edge a-b (both directions) and merge their trees."""
-        length = float(np.linalg.norm(self.q[b] - self.q[a]))
+        length = self.space.distance(self.q[a], self.q[b])
         self.edges[a].append(Edge(b, via, length))
         self.edges[b].append(Edge(a, tuple(reversed(via)), length))
         ra, rb = self.root(a), self.root(b)
@@ -135,7 +143,7 @@ class Forest:
         return len(self._state_roots[state]) > 1
 
     def nearest(self, state: int, q: np.ndarray) -> int:
-        """Nearest node to q among the nodes of `state` (Euclidean joint-space distance)."""
+        """Nearest node to q among the nodes of `state` (Euclidean joint-space distance, `space`'s)."""
         nodes = self._by_state[state]
         return int(nodes.ids[int(np.argmin(nodes.ranking(q)))])
 

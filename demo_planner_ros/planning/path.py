@@ -20,7 +20,7 @@ import numpy as np
 
 from demo_planner_ros.geometry import pose_to_dict, xyzquat_from_se3
 from demo_planner_ros.planning.graph import ConstraintGraph, StateLabel
-from demo_planner_ros.scene.collision import interpolate
+from demo_planner_ros.scene.joint_space import BOUNDED, JointSpace
 from demo_planner_ros.scene.task import TASKS_DIR
 
 
@@ -31,19 +31,18 @@ class Waypoint:
     locked: bool = False    # part of a transition's approach or lift: the shortcut keeps it
 
 
-def path_length(configurations: list[np.ndarray] | np.ndarray) -> float:
-    """Sum of joint-space Euclidean distances between consecutive configurations (thesis metric)."""
-    q = np.asarray(configurations, dtype=float)
-    if len(q) < 2:
-        return 0.0
-    return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
+def path_length(configurations: list[np.ndarray] | np.ndarray, space: JointSpace = BOUNDED) -> float:
+    """Sum of joint-space Euclidean distances between consecutive configurations (thesis metric),
+    measured in the robot's `space` (continuous joints wrap)."""
+    return space.path_length(configurations)
 
 
-def validated_samples(q0: np.ndarray, q1: np.ndarray, waypoint_step: float, resolution: float) -> np.ndarray:
+def validated_samples(q0: np.ndarray, q1: np.ndarray, waypoint_step: float, resolution: float,
+                      space: JointSpace = BOUNDED) -> np.ndarray:
     """The configurations `validate` checks on the segment q0 -> q1 once it is densified at
     `waypoint_step`: planning checks exactly these, so a returned path passes `validate`."""
-    dense = interpolate(q0, q1, waypoint_step)
-    return np.concatenate([interpolate(a, b, resolution) for a, b in zip(dense, dense[1:])] or [dense])
+    dense = space.interpolate(q0, q1, waypoint_step)
+    return np.concatenate([space.interpolate(a, b, resolution) for a, b in zip(dense, dense[1:])] or [dense])
 
 
 @dataclass(frozen=True)
@@ -83,12 +82,12 @@ def _drop_duplicates(path: list[Waypoint]) -> list[Waypoint]:
     return out
 
 
-def densify(waypoints: list[Waypoint], max_step: float) -> list[Waypoint]:
+def densify(waypoints: list[Waypoint], max_step: float, space: JointSpace = BOUNDED) -> list[Waypoint]:
     """Insert configurations so that consecutive ones differ by at most max_step per joint."""
     out = [waypoints[0]]
     for prev, cur in zip(waypoints, waypoints[1:]):
         if cur.state == prev.state:
-            for q in interpolate(prev.q, cur.q, max_step, include_start=False)[:-1]:
+            for q in space.interpolate(prev.q, cur.q, max_step, include_start=False)[:-1]:
                 out.append(Waypoint(q, cur.state, prev.locked and cur.locked))
         out.append(cur)
     return out

@@ -127,9 +127,10 @@ def _require_valid(outcome: PlanOutcome, scene: Scene, params: ValidationParams)
 def _finish(outcome: PlanOutcome, graph: ConstraintGraph, waypoints: list[Waypoint], short: list[Waypoint],
             config: PlannerConfig) -> None:
     """Fill a solved outcome from the search's waypoints and their shortcut."""
-    outcome.path_length_before_shortcut = path_length([w.q for w in waypoints])
-    outcome.path_length = path_length([w.q for w in short])
-    dense = densify(short, config.validation.max_waypoint_step)
+    space = graph.scene.robot.space
+    outcome.path_length_before_shortcut = path_length([w.q for w in waypoints], space)
+    outcome.path_length = path_length([w.q for w in short], space)
+    dense = densify(short, config.validation.max_waypoint_step, space)
     steps = manipulation_steps(dense, graph)
     outcome.path = ManipulationPath.build(graph, dense, steps)
     outcome.steps = outcome.path.steps
@@ -153,7 +154,8 @@ class _FineCheck:
         key = (state, q0.tobytes(), q1.tobytes())
         valid = self._known.get(key)
         if valid is None:
-            samples = validated_samples(q0, q1, self._params.max_waypoint_step, self._params.resolution)
+            samples = validated_samples(q0, q1, self._params.max_waypoint_step, self._params.resolution,
+                                        self._graph.scene.robot.space)
             valid = self._graph.checker(self._graph.states[state]).first_invalid_index(samples) is None
             self._known[key] = valid
         return valid

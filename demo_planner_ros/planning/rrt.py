@@ -24,7 +24,6 @@ from demo_planner_ros.planning.samplers import Sampler
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.tracking import TrackingParams, track
 from demo_planner_ros.planning.transitions import TransitionSample, TransitionSampler
-from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
 
 
@@ -138,7 +137,8 @@ class MultiTreeRRT:
         self.tracking_ik = tracking_ik
         scene = graph.scene
         self.q_start = scene.start_configuration()
-        self.forest = Forest(scene.robot.model.nq, len(graph.states))
+        self._space = scene.robot.space
+        self.forest = Forest(scene.robot.model.nq, len(graph.states), space=self._space)
         self._model = scene.robot.model
         self._data = self._model.createData()
         self._gripper_frame = scene.robot.gripper_frame_id
@@ -166,14 +166,15 @@ class MultiTreeRRT:
         """Walk the straight segment from a node towards target (at most max_distance); return the
         furthest valid configuration and whether target itself was reached."""
         q_from = self.forest.q[from_node]
-        delta = target - q_from
+        space = self._space
+        delta = space.difference(q_from, target)
         distance = float(np.linalg.norm(delta))
         reached_target = True
         if max_distance is not None and distance > max_distance:
-            target = q_from + delta * (max_distance / distance)
+            target = space.normalize(q_from + delta * (max_distance / distance))
             reached_target = False
         checker = self.graph.checker(self.graph.states[self.forest.state[from_node]])
-        samples = interpolate(q_from, target, self.params.resolution, include_start=False)
+        samples = space.interpolate(q_from, target, self.params.resolution, include_start=False)
         bad = checker.first_invalid_index(samples)
         if bad is None:
             return target, reached_target
@@ -183,7 +184,7 @@ class MultiTreeRRT:
     def _grow_from(self, from_node: int, target: np.ndarray, max_distance: float | None) -> tuple[int | None, bool]:
         """Extend a node's tree towards target; returns (new or reached node, reached)."""
         q_new, reached = self._steer(from_node, target, max_distance)
-        if np.linalg.norm(q_new - self.forest.q[from_node]) < self.params.min_progress and not reached:
+        if self._space.distance(self.forest.q[from_node], q_new) < self.params.min_progress and not reached:
             return None, False
         state = self.forest.state[from_node]
         node = self._add(q_new, state, self.forest.root(from_node))

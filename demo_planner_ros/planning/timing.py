@@ -1,7 +1,9 @@
 """Time parameterization: a jerk-limited, rest-to-rest motion along each straight path segment.
 
 Ruckig with phase synchronization keeps every joint on the straight joint-space segment the planner
-validated, so timing never leaves the collision-checked path. The fingers are a separate motion at
+validated, so timing never leaves the collision-checked path. A continuous joint's positions are
+unwrapped along the path (`JointSpace.unwrap`): they run on continuously past +-pi instead of
+swinging 2 pi back, as the path's wrapped segments do. The fingers are a separate motion at
 grasp and release (closing onto the object's width, opening to the full stroke).
 """
 
@@ -109,13 +111,14 @@ def time_parameterize(graph: PathStates, waypoints: list[Waypoint], steps: list[
     def add(time: float, q: np.ndarray, v: np.ndarray = zeros, a: np.ndarray = zeros) -> None:
         points.append(TimedPoint(time, np.array(q, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float)))
 
-    q = waypoints[0].q.copy()
+    qs = robot.space.unwrap(np.array([w.q for w in waypoints]))
+    q = qs[0].copy()
     q[fingers] = finger_values(waypoints[0])
     add(t, q)
     point_of_waypoint.append(0)
-    for prev, cur in zip(waypoints, waypoints[1:]):
-        q0 = prev.q.copy()
-        q1 = cur.q.copy()
+    for k, (prev, cur) in enumerate(zip(waypoints, waypoints[1:])):
+        q0 = qs[k].copy()
+        q1 = qs[k + 1].copy()
         f0, f1 = finger_values(prev), finger_values(cur)
         if prev.state != cur.state:
             # Grasp or release: the arm stands still while the fingers move.

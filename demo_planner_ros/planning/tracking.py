@@ -43,7 +43,7 @@ def track(q_from: np.ndarray, target: pin.SE3, ik: InverseKinematics, checker: S
     for i in range(1, min(total, p.max_steps) + 1):
         goal = start * pin.exp6(pin.Motion(twist * (i / total)))
         q_next = ik.solve(goal, rng, seed_q=q, restarts=0)
-        if q_next is None or np.max(np.abs(q_next - q)) > p.max_joint_jump:
+        if q_next is None or np.max(np.abs(ik.robot.space.difference(q, q_next))) > p.max_joint_jump:
             break
         if not checker.segment_valid(q, q_next, resolution):
             break

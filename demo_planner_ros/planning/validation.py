@@ -34,7 +34,6 @@ import pinocchio as pin
 
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
-from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.placement import placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
@@ -150,8 +149,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     q = path.configurations()
     last = len(q) - 1
     q_start = scene.start_configuration()
+    space = scene.robot.space      # motions of continuous joints wrap around
     for where, k in (("start", 0), ("end", last)):
-        distance = float(np.linalg.norm(q[k] - q_start))
+        distance = space.distance(q_start, q[k])
         if distance > p.q_tolerance:
             problems.append(f"start/goal configuration: waypoint {k}: robot {where} configuration is not the "
                             f"start configuration (distance {distance:.2e} > {p.q_tolerance:g})")
@@ -180,10 +180,10 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         held0 = w0.held
         _check_placed_motion(scene, object_ids, raw, poses, q, placed, k, {held0, w1.held}, p, problems)
         if w0.state != w1.state:
-            if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
+            if np.max(np.abs(space.difference(q[k], q[k + 1]))) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
             continue
-        step = float(np.max(np.abs(q[k + 1] - q[k])))
+        step = float(np.max(np.abs(space.difference(q[k], q[k + 1]))))
         if step > p.max_waypoint_step + 1e-9:
             problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
                             f"(> {p.max_waypoint_step})")
@@ -197,7 +197,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         if checker is None:
             checker = scene.checker_for(placements, grasp)
             checkers[key] = checker
-        samples = interpolate(q[k], q[k + 1], p.resolution)
+        samples = space.interpolate(q[k], q[k + 1], p.resolution)
         report.checked_configurations += len(samples)
         if checker.static_collisions:
             # Resting bodies that collide whatever the robot does: once per state and poses.

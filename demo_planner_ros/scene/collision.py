@@ -11,7 +11,6 @@ two world-fixed bodies are constant in the state, so they are checked once at co
 from __future__ import annotations
 
 import functools
-import math
 import time
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from demo_planner_ros.scene.joint_space import BOUNDED, JointSpace
 from demo_planner_ros.scene.object_models import convex_model
 from demo_planner_ros.scene.types import Shape
 
@@ -81,22 +81,12 @@ class BodyGeometry:
     robot_ignored: frozenset[str] = frozenset()
 
 
-def interpolate(q0: np.ndarray, q1: np.ndarray, resolution: float, include_start: bool = True) -> np.ndarray:
-    """(k, nq) configurations along the straight joint-space segment, at most `resolution` apart per joint."""
-    delta = q1 - q0
-    n = max(1, math.ceil(float(np.abs(delta).max()) / resolution))
-    # np.linspace(0, 1, n + 1)'s values, bit for bit, at 0.7x the cost of the whole function (the
-    # search calls it once per extension and link: 19 458 times in a 4 738-iteration iiwa run).
-    s = np.arange(0 if include_start else 1, n + 1, dtype=float) * (1.0 / n)
-    s[-1] = 1.0
-    return q0 + s[:, None] * delta
-
-
 class StateValidityChecker:
     """Collision checks for configurations of the robot in one state.
 
     robot_model / robot_collision: the robot (`scene.robots.Robot`) kinematics and its collision model
     with self-collision pairs. furniture: fixed bodies. objects: id -> (geometry, attachment).
+    space: the robot's joint space, along which segments are sampled (continuous joints wrap).
 
     Nothing is exempt, as in the benchmark's checker (facts 7.1): a held object is checked against
     the hand and the fingers (they stay open around it), a resting object against its support
@@ -106,8 +96,10 @@ class StateValidityChecker:
 
     def __init__(self, robot_model: pin.Model, robot_collision: pin.GeometryModel,
                  base_geometry_ids: tuple[int, ...],
-                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]]):
+                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]],
+                 space: JointSpace = BOUNDED):
         self.model = robot_model
+        self.space = space
         gm = pin.GeometryModel()
         for g in robot_collision.geometryObjects:
             gm.addGeometryObject(pin.GeometryObject(g))
@@ -235,7 +227,7 @@ class StateValidityChecker:
         checked in order up to the first collision."""
         if self.static_collisions:
             return False
-        return self.first_invalid_index(interpolate(q0, q1, resolution)) is None
+        return self.first_invalid_index(self.space.interpolate(q0, q1, resolution)) is None
 
     def first_invalid_index(self, samples: np.ndarray) -> int | None:
         """Index of the first colliding configuration of an ordered (k, nq) array, or None."""

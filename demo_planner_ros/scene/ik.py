@@ -74,6 +74,14 @@ class InverseKinematics:
         self._frame = self.robot.gripper_frame_id
         self._lower = self.robot.lower.copy()
         self._upper = self.robot.upper.copy()
+        # A continuous joint descends unbounded (clamped at +-pi, a descent could not cross pi) and
+        # its answer is wrapped back into [-pi, pi]; random seeds are drawn within the limits.
+        self._space = self.robot.space
+        self._descent_lower, self._descent_upper = self._lower, self._upper
+        if self._space.wrapping:
+            wrapping = list(self._space.wrapping)
+            self._descent_lower, self._descent_upper = self._lower.copy(), self._upper.copy()
+            self._descent_lower[wrapping], self._descent_upper[wrapping] = -np.inf, np.inf
         # Velocity indices that IK may move: every joint but the fingers (nq == nv for our robots).
         mask = np.ones(model.nv, dtype=bool)
         mask[list(self.robot.finger_q_indices)] = False
@@ -102,9 +110,10 @@ class InverseKinematics:
         column_of = self._columns.get(key)
         if column_of is None:
             column_of = self._columns[key] = self._chain.columns(self._model.nq, active)
-        q, converged, steps = ik_kernel.descend(self._chain, q, target, self._lower, self._upper, active,
-                                                self.params, column_of)
+        q, converged, steps = ik_kernel.descend(self._chain, q, target, self._descent_lower, self._descent_upper,
+                                                active, self.params, column_of)
         self.stats.iterations += steps
+        q = self._space.normalize(q)
         if converged:
             # Pinocchio has the last word on what reached the target (the kernel agrees to 1e-11 m).
             error = pin.log6(self.gripper_pose(q).actInv(target)).vector

@@ -6,7 +6,9 @@ at a base pose. Both kinds are built by the same code (`_build`) from a `RobotDe
 built-in ones from `robot_models/` (see `robot_models/generate.py` for where every number comes
 from) with their facts written below, a registered one with its facts derived from the model.
 q layout = the URDF's joint order, arm joints (kmr: x, y, yaw first) then the finger joints, each an
-independent entry; every joint is 1-dof with finite limits, nq == nv.
+independent entry; every joint is 1-dof with finite limits, nq == nv. A continuous joint is loaded
+as a revolute one with limits [-pi, pi] whose motions wrap around (`RobotSpec.space`,
+`scene.joint_space`): one q entry, where Pinocchio's own continuous joint would take two (cos, sin).
 
 Collision meshes are loaded as convex hulls: exact for the Panda arm and the Franka hand (their
 collision meshes are convex), conservative for the UR5 (`exact_meshes=True` keeps its triangle
@@ -30,6 +32,7 @@ import pinocchio as pin
 from demo_planner_ros.scene import ik_kernel, self_collision
 from demo_planner_ros.scene.description import DescriptionError, GripperFrame, RobotDescription, load_robot_yaml
 from demo_planner_ros.scene.franka_hand import FINGER_JOINTS, GRIPPER_ROTATION, HAND_LINKS  # noqa: F401
+from demo_planner_ros.scene.joint_space import JointSpace
 from demo_planner_ros.scene.package_paths import package_dirs
 from demo_planner_ros.scene.robot_models import MODELS_DIR
 from demo_planner_ros.scene.types import ContactSurface
@@ -85,6 +88,12 @@ class RobotSpec:
     branch_joints: tuple[int, ...] = ()
     finger_open_values: tuple[float, ...] | None = None   # per finger (mimic joints); None: finger_open
     description: RobotDescription | None = None           # a registered robot's (built-ins: None)
+    wrapping_joints: tuple[int, ...] = ()                  # q indices of continuous joints
+
+    @functools.cached_property
+    def space(self) -> JointSpace:
+        """Differences, distances and segments between this robot's configurations."""
+        return JointSpace(self.wrapping_joints)
 
     @property
     def digest(self) -> str:
@@ -214,6 +223,10 @@ class Robot:
     def acceleration_limits(self) -> np.ndarray:
         return self.spec.acceleration_limits
 
+    @property
+    def space(self) -> JointSpace:
+        return self.spec.space
+
     def start_configuration(self, fingers_open: bool = True) -> np.ndarray:
         q = np.array(self.spec.start_q, dtype=float)
         if fingers_open:
@@ -320,20 +333,18 @@ def _subtree_links(urdf_root: ET.Element, link: str) -> set[str]:
 
 
 def _check_joint_limits(urdf_root: ET.Element, names: list[str]) -> None:
-    """Every moving joint needs <limit lower upper velocity> (continuous ones are refused)."""
+    """Every moving joint needs <limit lower upper velocity>, a continuous one <limit velocity>."""
     joints = _joint_elements(urdf_root)
     for name in names:
         el = joints.get(name)
         if el is None:
             continue
         kind = el.get("type")
-        if kind == "continuous":
-            raise DescriptionError(f"URDF joint {name!r} is continuous: unbounded joints are not supported "
-                                   "yet; make it revolute with lower/upper limits (e.g. +-2 pi)")
-        if kind not in ("revolute", "prismatic"):
-            raise DescriptionError(f"URDF joint {name!r}: type {kind!r} is not supported (revolute, prismatic)")
+        if kind not in ("revolute", "prismatic", "continuous"):
+            raise DescriptionError(f"URDF joint {name!r}: type {kind!r} is not supported "
+                                   "(revolute, prismatic, continuous)")
         limit = el.find("limit")
-        for attr in ("lower", "upper", "velocity"):
+        for attr in ("lower", "upper", "velocity") if kind != "continuous" else ("velocity",):
             try:
                 value = float(limit.get(attr)) if limit is not None else None
             except (TypeError, ValueError):
@@ -341,11 +352,24 @@ def _check_joint_limits(urdf_root: ET.Element, names: list[str]) -> None:
             if value is None or not math.isfinite(value):
                 raise DescriptionError(f"URDF joint {name!r} ({kind}) has no <limit {attr}=...>: the planner "
                                        "samples within the limits and times motions with the velocity")
-        if float(limit.get("lower")) >= float(limit.get("upper")):
+        if kind != "continuous" and float(limit.get("lower")) >= float(limit.get("upper")):
             raise DescriptionError(f"URDF joint {name!r}: limit lower {limit.get('lower')} is not below "
                                    f"upper {limit.get('upper')}")
         if float(limit.get("velocity")) <= 0:
             raise DescriptionError(f"URDF joint {name!r}: limit velocity must be positive")
+
+
+def _bound_continuous_joints(urdf_root: ET.Element) -> tuple[str, ...]:
+    """Make each continuous joint (in place) a revolute one with limits [-pi, pi], the range its
+    wrapped q is kept in; their names. URDF ignores a continuous joint's lower and upper."""
+    names = []
+    for el in urdf_root.findall("joint"):
+        if el.get("type") == "continuous":
+            el.set("type", "revolute")
+            el.find("limit").set("lower", repr(-math.pi))
+            el.find("limit").set("upper", repr(math.pi))
+            names.append(el.get("name"))
+    return tuple(names)
 
 
 def _mimic_open(urdf_root: ET.Element, model: pin.Model, fingers: tuple[str, ...]) -> tuple[float, ...]:
@@ -427,8 +451,12 @@ def _srdf_start(d: RobotDescription, arm: tuple[str, ...]) -> tuple[float, ...] 
 
 
 def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, chain: list[int],
-                  fingers: tuple[str, ...], gripper_placement: pin.SE3) -> RobotSpec:
+                  fingers: tuple[str, ...], gripper_placement: pin.SE3, continuous: tuple[str, ...]) -> RobotSpec:
     arm = tuple(model.names[j] for j in range(1, model.njoints) if model.names[j] not in fingers)
+    wrapping = tuple(int(model.idx_qs[model.getJointId(n)]) for n in continuous)
+    if set(continuous) & set(fingers):
+        raise DescriptionError(f"{d.source}: finger joint {min(set(continuous) & set(fingers))!r} is "
+                               "continuous: fingers open to their upper limit, give it lower/upper limits")
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
     arm_idx = [model.idx_qs[model.getJointId(n)] for n in arm]
     finger_idx = [model.idx_qs[model.getJointId(n)] for n in fingers]
@@ -442,6 +470,7 @@ def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, 
             raise DescriptionError(f"start_q: expected {len(arm)} values (arm joints {', '.join(arm)}), "
                                    f"got {len(start_q)}")
         start[arm_idx] = start_q
+        start = JointSpace(wrapping).normalize(start)
         outside = [arm[k] for k, i in enumerate(arm_idx) if not lower[i] <= start[i] <= upper[i]]
         if outside:
             raise DescriptionError(f"start_q: joint {outside[0]} is outside its limits")
@@ -476,7 +505,8 @@ def _derived_spec(d: RobotDescription, model: pin.Model, urdf_root: ET.Element, 
         gripper_placement=gripper_placement, acceleration_limits=_frozen(acc),
         finger_joint_names=fingers, finger_open=finger_open[0] if finger_open else 0.0,
         finger_open_values=finger_open, finger_range=finger_range, gripper_link=d.gripper.link,
-        gripper_clearance=d.gripper.clearance, reach=reach, branch_joints=branch, description=d)
+        gripper_clearance=d.gripper.clearance, reach=reach, branch_joints=branch, description=d,
+        wrapping_joints=wrapping)
 
 
 def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _Template:
@@ -484,8 +514,10 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
     urdf_root = ET.fromstring(d.urdf)
     # Before Pinocchio: urdfdom's refusal of a joint without limits is a bare "not a valid URDF".
     _check_joint_limits(urdf_root, [j.get("name") for j in urdf_root.findall("joint") if j.get("type") != "fixed"])
+    continuous = _bound_continuous_joints(urdf_root)
+    urdf = ET.tostring(urdf_root, encoding="unicode") if continuous else d.urdf
     try:
-        model = pin.buildModelFromXML(d.urdf)
+        model = pin.buildModelFromXML(urdf)
     except (RuntimeError, ValueError) as exc:
         raise DescriptionError(f"{d.source}: Pinocchio cannot build a model: {exc}") from None
     if not model.existFrame(d.gripper.link) or model.frames[model.getFrameId(d.gripper.link)].type != pin.BODY:
@@ -519,7 +551,7 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
         raise DescriptionError(f"{d.source}: {exc}") from None
 
     if spec is None:
-        spec = _derived_spec(d, model, urdf_root, chain, fingers, d.gripper.placement)
+        spec = _derived_spec(d, model, urdf_root, chain, fingers, d.gripper.placement, continuous)
     names = tuple(model.names[1:])
     if names != spec.joint_names:
         raise RuntimeError(f"{d.source}: joints {names} differ from the expected q layout {spec.joint_names}")
@@ -527,7 +559,7 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
         raise DescriptionError(f"{d.source}: every joint needs finite limits")
 
     try:
-        geom = pin.buildGeomFromUrdfString(model, d.urdf, pin.COLLISION,
+        geom = pin.buildGeomFromUrdfString(model, urdf, pin.COLLISION,
                                            package_dirs=[str(p) for p in package_dirs(d.mesh_paths)])
     except (RuntimeError, ValueError) as exc:
         raise DescriptionError(f"{d.source}: collision geometry: {exc}") from None
@@ -570,7 +602,7 @@ def _build(d: RobotDescription, spec: RobotSpec | None, exact_meshes: bool) -> _
         base_geometry_ids=tuple(i for i, g in enumerate(objs) if g.parentJoint == 0),
         finger_q_indices=tuple(q_index(j) for j in spec.finger_joint_names),
         arm_q_indices=tuple(q_index(j) for j in spec.arm_joint_names), spec=spec,
-        urdf=d.urdf, pairs_srdf=srdf,
+        urdf=urdf, pairs_srdf=srdf,
     )
 
 

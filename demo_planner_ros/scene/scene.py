@@ -41,7 +41,7 @@ class Scene:
         self.robot_pose_id = robot_pose_id
         self.robot: Robot = load_robot(robot_name, poses[robot_pose_id])
         if robot_name in task.robot_start_q:
-            self._start_q = np.array(task.robot_start_q[robot_name], dtype=float)
+            self._start_q = self.robot.space.normalize(np.array(task.robot_start_q[robot_name], dtype=float))
         else:
             self._start_q = self.robot.start_configuration(fingers_open=True)
 
@@ -175,4 +175,4 @@ class Scene:
                 objects[oid] = (self._object_bodies[oid], self._attachment(placement))
         return StateValidityChecker(
             self.robot.model, self.robot.collision_model, self.robot.base_geometry_ids,
-            self._furniture_bodies, objects)
+            self._furniture_bodies, objects, self.robot.space)

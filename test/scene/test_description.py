@@ -154,9 +154,13 @@ BAD = {
     "no limits": (lambda: register_robot(description_from_strings(
         _without_limit(XARM_URDF, "joint4"), XARM_SRDF, name="bad_limits", franka_hand_flange="link_eef")),
         r"URDF joint 'joint4' \(revolute\) has no <limit lower=...>"),
-    "continuous": (lambda: register_robot(description_from_strings(
-        _typed(XARM_URDF, "joint1", "continuous"), XARM_SRDF, name="bad_cont", franka_hand_flange="link_eef")),
-        r"URDF joint 'joint1' is continuous: unbounded joints are not supported yet"),
+    "continuous without velocity": (lambda: register_robot(description_from_strings(
+        _without_limit(_typed(XARM_URDF, "joint1", "continuous"), "joint1"), XARM_SRDF, name="bad_cont",
+        franka_hand_flange="link_eef")),
+        r"URDF joint 'joint1' \(continuous\) has no <limit velocity=...>"),
+    "planar": (lambda: register_robot(description_from_strings(
+        _typed(XARM_URDF, "joint1", "planar"), XARM_SRDF, name="bad_planar", franka_hand_flange="link_eef")),
+        r"URDF joint 'joint1': type 'planar' is not supported \(revolute, prismatic, continuous\)"),
     "too big": (lambda: description_from_strings(XARM_URDF + " " * MAX_DESCRIPTION_BYTES),
                 rf"URDF: {len(XARM_URDF) + MAX_DESCRIPTION_BYTES} bytes, over the bound of {MAX_DESCRIPTION_BYTES}"),
 }

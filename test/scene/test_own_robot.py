@@ -1,16 +1,20 @@
 """A robot of one's own end to end through the CLI: its URDF + SRDF and the Franka hand's flange on
 the command line -> `sample-poses --write` stores its base poses and description in a task copy ->
 `plan` solves from one of them -> `validate` passes the saved path. And a task's `robot:` entry
-refused naming its key."""
+refused naming its key; a robot with its own fingers; a continuous joint."""
 
 from __future__ import annotations
 
 import json
+import math
+import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 import yaml
 
 from demo_planner_ros.cli import main as cli_main
+from demo_planner_ros.planning import api
 from demo_planner_ros.scene.robot_models import example_robot_data_share
 from demo_planner_ros.scene.robots import ROBOTS_DIR
 from demo_planner_ros.scene.scene import Scene
@@ -96,3 +100,42 @@ def test_a_robot_with_its_own_fingers_and_an_hpp_gripper_plans(tmp_path):
     path = tmp_path / "path.json"
     assert cli_main(["plan", "--task", str(task), "--save-path", str(path)]) == 0
     assert cli_main(["validate", str(path)]) == 0
+
+
+def test_a_continuous_joint_plans_through_pi_and_validates(tmp_path, capsys):
+    """The xArm7 with its wrist roll (joint7) made continuous and started at 3.0 rad: the grasps want
+    the wrist near +-pi, and the path turns it through pi (a wrapped step, not a 2 pi swing back);
+    `validate` passes the saved path and the trajectory runs on continuously past pi."""
+    root = ET.fromstring((XARM / "urdf" / "xarm7.urdf").read_text())
+    joint = next(j for j in root.findall("joint") if j.get("name") == "joint7")
+    joint.set("type", "continuous")
+    for attr in ("lower", "upper"):
+        joint.find("limit").attrib.pop(attr)
+    (tmp_path / "xarm7.urdf").write_text(ET.tostring(root, encoding="unicode"))
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["demonstration"] = str((TASKS_DIR / data["demonstration"]).resolve())
+    start = [float(v) for v in START[:6]] + [3.0]
+    data["robots"] = {"xarm7_roll": {
+        "robot": {"urdf": "xarm7.urdf", "srdf": str(XARM / "srdf" / "xarm7.srdf"),
+                  "franka_hand": {"flange": "link_eef"}, "start_q": start},
+        "base_poses": data["robots"]["xarm7"]["base_poses"][:1]}}
+    data["default_robot"] = "xarm7_roll"
+    task_path = tmp_path / "shelf_1.yaml"
+    task_path.write_text(yaml.safe_dump(data))
+    task = load_task(task_path)
+    spec = Scene(task).robot.spec
+    assert spec.wrapping_joints == (6,) and Scene(task).robot.upper[6] == pytest.approx(math.pi)
+    outcome = api.plan(api.PlanRequest(task=task, seed=1, max_planning_time=60))
+    assert outcome.success, outcome.message
+    q = outcome.path.configurations()
+    wrist = q[:, 6]
+    assert np.all(np.abs(wrist) <= math.pi)
+    assert np.any(np.abs(np.diff(wrist)) > math.pi)          # stored wrapped: +3.1 next to -3.1
+    assert np.max(np.abs(spec.space.difference(q[:-1], q[1:]))) <= 0.05 + 1e-9   # densified steps
+    positions = np.array([p.positions[6] for p in outcome.trajectory.points])
+    assert np.max(np.abs(np.diff(positions))) < 0.5 and np.max(np.abs(positions)) > math.pi
+    saved = tmp_path / "path.json"
+    outcome.path.save(saved)
+    capsys.readouterr()
+    assert cli_main(["validate", str(saved)]) == 0
+    assert capsys.readouterr().out.startswith("valid:")

@@ -13,8 +13,8 @@ from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.reachability import ReachabilityParams, find_pick_transitions
 from demo_planner_ros.planning.rrt import RrtParams
 from demo_planner_ros.planning.transitions import TransitionSampler
-from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.joint_space import interpolate
 from demo_planner_ros.scene.placement import placement_error
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import TASKS_DIR, TaskError, bundled_task_names, load_task, task_from_dict
