@@ -14,7 +14,7 @@ Benchmark geometry kept as is, on purpose:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -196,17 +196,36 @@ FURNITURE_PARAMS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
 }
 
 
+# Kinds made at run time (furniture of one's own, `scene.mesh_furniture`): kind -> piece builder.
+_REGISTERED: dict[str, Callable[[str, pin.SE3], FurniturePiece]] = {}
+
+
+def register_furniture_kind(kind: str, build: Callable[[str, pin.SE3], FurniturePiece]) -> None:
+    """Make `kind` a furniture kind built by `build(name, pose)` (no params); ValueError for the name
+    of a built-in kind."""
+    if kind.strip().lower() in FURNITURE_PARAMS:
+        raise ValueError(f"furniture kind {kind!r} is a built-in one's ({', '.join(FURNITURE_PARAMS)}): "
+                         "give the mesh another type name")
+    _REGISTERED[kind] = build
+
+
 def make_furniture(kind: str, name: str, pose: pin.SE3 | np.ndarray,
                    params: Mapping[str, Any] | None) -> FurniturePiece:
     """Build a piece from the benchmark's constructor arguments (`furniture_params` of a recording).
 
-    kind: table | shelf | tunnel (case-insensitive). Unknown kinds, unknown, missing or malformed
-    params raise ValueError naming them. `walls_display` (tunnel) only changes the benchmark's
-    rendering and is ignored.
+    kind: table | shelf | tunnel (case-insensitive), or a kind registered by a task's furniture of
+    one's own (`register_furniture_kind`). Unknown kinds, unknown, missing or malformed params raise
+    ValueError naming them. `walls_display` (tunnel) only changes the benchmark's rendering and is
+    ignored.
     """
+    if kind in _REGISTERED:
+        if params:
+            raise ValueError(f"{kind} {name}: a mesh furniture takes no params (got {', '.join(map(repr, params))})")
+        return _REGISTERED[kind](name, _as_pose(pose, f"{kind} {name} pose"))
     key = str(kind).strip().lower()
     if key not in FURNITURE_PARAMS:
-        raise ValueError(f"unknown furniture kind {kind!r} (one of {', '.join(FURNITURE_PARAMS)})")
+        raise ValueError(f"unknown furniture kind {kind!r} (one of {', '.join((*FURNITURE_PARAMS, *_REGISTERED))}, "
+                         "or a mesh of one's own: mesh, srdf)")
     params = dict(params or {})
     required, optional = FURNITURE_PARAMS[key]
     unknown = sorted(set(params) - set(required) - set(optional))

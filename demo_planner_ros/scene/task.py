@@ -11,6 +11,12 @@ Format (see config/tasks/*.yaml):
     default_robot: panda
     furniture:
       - {id: table, type: table, pose: {xyz: [...], quat_xyzw: [...]}, params: {desk_size: [...]}}
+      - id: bench                        # furniture of one's own: a mesh + an SRDF with HPP <contact>
+        type: my_bench                   #   supports (scene.mesh_furniture); type names its kind
+        mesh: meshes/bench.obj           # OBJ, STL or DAE, relative to this file
+        srdf: srdf/bench.srdf
+        scale: 1.0                       # optional: the mesh's unit
+        pose: {xyz: [...], quat_xyzw: [...]}
     objects:
       - id: cracker_box
         type: YCBV_02
@@ -73,6 +79,8 @@ class FurnitureSpec:
     type: str
     pose: pin.SE3
     params: dict[str, Any]
+    # Furniture of one's own: {mesh, srdf, scale} as written (paths relative to the task file).
+    model: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -174,7 +182,7 @@ class Task:
         if self.segmentation:
             out["segmentation"] = dict(self.segmentation)
         out["furniture"] = [
-            {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
+            {"id": f.id, "type": f.type, **(f.model or {}), "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
         ]
         out["objects"] = [
@@ -237,7 +245,7 @@ def _pose(d: Any, where: str) -> pin.SE3:
 
 TOP_KEYS = ("name", "description", "demonstration", "default_robot", "key_poses", "straight_carries",
             "segmentation", "furniture", "objects", "sequence", "robots")
-FURNITURE_KEYS = ("id", "type", "pose", "params")
+FURNITURE_KEYS = ("id", "type", "pose", "params", "mesh", "srdf", "scale")
 OBJECT_KEYS = ("id", "type", "placements", "mesh", "srdf", "scale")
 PLACEMENT_KEYS = ("support", "pose")
 ROBOT_KEYS = ("robot", "sampling", "base_poses", "start_q")
@@ -252,26 +260,51 @@ def _known_keys(d: Any, keys: tuple[str, ...], where: str) -> None:
                 raise TaskError(f"{name}: unknown key (known: {', '.join(keys)})")
 
 
+def _mesh_entry(d: dict, where: str, source: Path | None) -> tuple[dict[str, Any], dict[str, Path], float]:
+    """(the `mesh` + `srdf` [+ `scale`] entry as written, the two paths resolved, the scale)."""
+    base = source.parent if source is not None else Path.cwd()
+    entry: dict[str, Any] = {}
+    for key in ("mesh", "srdf"):
+        value = _require(d, key, where, str)
+        entry[key] = value
+    scale = d.get("scale", 1.0)
+    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
+        raise TaskError(f"{where}.scale: expected a positive number (e.g. 0.001 for a mesh in mm), got {scale!r}")
+    if "scale" in d:
+        entry["scale"] = scale
+    paths = {k: Path(entry[k]) if Path(entry[k]).is_absolute() else base / entry[k] for k in ("mesh", "srdf")}
+    return entry, paths, float(scale)
+
+
 def _mesh_object_type(o: dict, where: str, source: Path | None) -> dict[str, Any]:
     """Register an object of one's own (`mesh` + `srdf` [+ `scale`]); its entry as written."""
     from demo_planner_ros.scene.mesh_objects import ObjectModelError, mesh_object_cached
 
-    base = source.parent if source is not None else Path.cwd()
-    entry: dict[str, Any] = {}
-    for key in ("mesh", "srdf"):
-        value = _require(o, key, where, str)
-        entry[key] = value
-    scale = o.get("scale", 1.0)
-    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
-        raise TaskError(f"{where}.scale: expected a positive number (e.g. 0.001 for a mesh in mm), got {scale!r}")
-    if "scale" in o:
-        entry["scale"] = scale
-    paths = {k: Path(entry[k]) if Path(entry[k]).is_absolute() else base / entry[k] for k in ("mesh", "srdf")}
+    entry, paths, scale = _mesh_entry(o, where, source)
     try:
-        made = mesh_object_cached(_require(o, "type", where, str), str(paths["mesh"]), str(paths["srdf"]), float(scale))
+        made = mesh_object_cached(_require(o, "type", where, str), str(paths["mesh"]), str(paths["srdf"]), scale)
     except ObjectModelError as exc:
         raise TaskError(f"{where}: {exc}") from None
     register_object_type(made.object_type)
+    return entry
+
+
+def _mesh_furniture_kind(f: dict, where: str, source: Path | None) -> dict[str, Any]:
+    """Register furniture of one's own (`mesh` + `srdf` with its <contact> supports [+ `scale`])
+    as the furniture kind its `type` names; its entry as written."""
+    from demo_planner_ros.scene.furniture import register_furniture_kind
+    from demo_planner_ros.scene.mesh_furniture import mesh_furniture_cached
+    from demo_planner_ros.scene.mesh_objects import ObjectModelError
+
+    entry, paths, scale = _mesh_entry(f, where, source)
+    if f.get("params"):
+        raise TaskError(f"{where}.params: a mesh furniture takes none (its shape is the mesh)")
+    kind = _require(f, "type", where, str)
+    try:
+        made = mesh_furniture_cached(kind, str(paths["mesh"]), str(paths["srdf"]), scale)
+        register_furniture_kind(kind, made.piece)
+    except (ObjectModelError, ValueError) as exc:
+        raise TaskError(f"{where}: {exc}") from None
     return entry
 
 
@@ -287,10 +320,11 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     for i, f in enumerate(_require(data, "furniture", "", list)):
         where = f"furniture[{i}]"
         _known_keys(f, FURNITURE_KEYS, where)
+        model = _mesh_furniture_kind(f, where, source) if isinstance(f, dict) and ("mesh" in f or "srdf" in f) else None
         furniture.append(FurnitureSpec(
             id=_require(f, "id", where, str), type=_require(f, "type", where, str),
             pose=_pose(_require(f, "pose", where, dict), f"{where}.pose"),
-            params=dict(f.get("params") or {})))
+            params=dict(f.get("params") or {}), model=model))
     furniture_ids = [f.id for f in furniture]
     if len(set(furniture_ids)) != len(furniture_ids):
         raise TaskError("furniture: ids must be unique")
