@@ -164,7 +164,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
                 dt = float(np.linalg.norm(expected.translation - poses[k][i].translation))
                 problems.append(f"start/goal placement: waypoint {k}: object {oid} is {dt * 1000:.1f} mm from "
                                 f"the task's {where} placement (SE3 error {error:.2e} > {p.se3_precision:g})")
-    outside = np.any((q < scene.robot.lower - 1e-9) | (q > scene.robot.upper + 1e-9), axis=1)
+    # A continuous joint has no limits: any value is its angle in [-pi, pi].
+    in_range = space.normalize(q)
+    outside = np.any((in_range < scene.robot.lower - 1e-9) | (in_range > scene.robot.upper + 1e-9), axis=1)
     if np.any(outside):
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 

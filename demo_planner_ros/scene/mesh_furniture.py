@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,8 +28,14 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
 from demo_planner_ros.geometry import polygon_normal
-from demo_planner_ros.input_files import InputFileError, read_regular_file
-from demo_planner_ros.scene.mesh_objects import MAX_SRDF_BYTES, ObjectModelError, decompose, read_mesh
+from demo_planner_ros.scene.mesh_objects import (
+    ObjectModelError,
+    contact_polygons,
+    decompose,
+    file_stamps,
+    read_mesh,
+    read_srdf,
+)
 from demo_planner_ros.scene.object_models import ConvexMesh, convex_hull, register_convex_model
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Shape
 
@@ -67,36 +72,12 @@ class MeshFurniture:
 
 def read_furniture_srdf(path: Path) -> tuple[ContactSurface, ...]:
     """The support surfaces of a furniture SRDF (at least one)."""
-    try:
-        root = ET.fromstring(read_regular_file("srdf", path, MAX_SRDF_BYTES).decode("utf-8"))
-    except InputFileError as exc:
-        raise ObjectModelError(str(exc)) from None
-    except (UnicodeDecodeError, ET.ParseError) as exc:
-        raise ObjectModelError(f"{path}: SRDF does not parse: {exc}") from None
     surfaces = []
-    for k, contact in enumerate(root.findall("contact")):
+    for k, contact in enumerate(read_srdf(path).findall("contact")):
         name = contact.get("name") or f"surface_{k}"
         where = f"{path.name}: <contact name={name!r}>"
-        try:
-            points = np.array([float(t) for t in (contact.findtext("point") or "").split()])
-            shape = [int(t) for t in (contact.findtext("shape") or "").split()]
-        except ValueError as exc:
-            raise ObjectModelError(f"{where}: <point>/<shape> must be numbers: {exc}") from None
-        if len(points) % 3:
-            raise ObjectModelError(f"{where}: <point> holds {len(points)} numbers, not x y z triples")
-        points = points.reshape(-1, 3)
-        polygons, i = [], 0
-        while i < len(shape):
-            n = shape[i]
-            indices = shape[i + 1:i + 1 + n]
-            if n < 3 or len(indices) != n or min(indices) < 0 or max(indices) >= len(points):
-                raise ObjectModelError(f"{where}: <shape> entry {len(polygons)} is not a count >= 3 and that "
-                                       f"many indices of its {len(points)} points")
-            polygons.append(_upward(points[indices], f"{where} polygon {len(polygons)}"))
-            i += 1 + n
-        if not polygons:
-            raise ObjectModelError(f"{where}: no polygon in <shape>")
-        surfaces.append(ContactSurface(name, tuple(polygons)))
+        polygons = contact_polygons(contact, where)
+        surfaces.append(ContactSurface(name, tuple(_upward(p, f"{where} polygon {i}") for i, p in enumerate(polygons))))
     if not surfaces:
         raise ObjectModelError(f"{path.name}: no <contact> element: nothing could be placed on this furniture")
     names = [s.name for s in surfaces]
@@ -229,11 +210,4 @@ def _cached(kind: str, mesh_path: str, srdf_path: str, scale: float, stamps: tup
 
 def mesh_furniture_cached(kind: str, mesh_path: str, srdf_path: str, scale: float) -> MeshFurniture:
     """`mesh_furniture`, made once per process for files unchanged since (size and mtime)."""
-    stamps = []
-    for path in (mesh_path, srdf_path):
-        try:
-            info = Path(path).stat()
-        except OSError as exc:
-            raise ObjectModelError(f"{path}: {exc.strerror or exc}") from None
-        stamps.append((info.st_size, info.st_mtime_ns))
-    return _cached(kind, mesh_path, srdf_path, scale, tuple(stamps))
+    return _cached(kind, mesh_path, srdf_path, scale, file_stamps(mesh_path, srdf_path))

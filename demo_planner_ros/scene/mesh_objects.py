@@ -87,15 +87,44 @@ def _position(el: ET.Element, what: str) -> pin.SE3:
         raise ObjectModelError(str(exc)) from None
 
 
-def read_object_srdf(path: Path) -> tuple[str, tuple[Handle, ...], ContactSurface]:
-    """(name, handles, contact surface) of an object SRDF."""
+def read_srdf(path: Path) -> ET.Element:
+    """The root element of an SRDF file (ObjectModelError naming the file)."""
     try:
-        text = read_regular_file("srdf", path, MAX_SRDF_BYTES).decode("utf-8")
-        root = ET.fromstring(text)
+        return ET.fromstring(read_regular_file("srdf", path, MAX_SRDF_BYTES).decode("utf-8"))
     except InputFileError as exc:
         raise ObjectModelError(str(exc)) from None
     except (UnicodeDecodeError, ET.ParseError) as exc:
         raise ObjectModelError(f"{path}: SRDF does not parse: {exc}") from None
+
+
+def contact_polygons(contact: ET.Element, where: str) -> list[np.ndarray]:
+    """The polygons of an HPP `<contact>`: its `<point>` triples picked by the `<shape>`'s (count,
+    indices...) entries, as listed."""
+    try:
+        points = np.array([float(t) for t in (contact.findtext("point") or "").split()])
+        shape = [int(t) for t in (contact.findtext("shape") or "").split()]
+    except ValueError as exc:
+        raise ObjectModelError(f"{where}: <point>/<shape> must be numbers: {exc}") from None
+    if len(points) % 3:
+        raise ObjectModelError(f"{where}: <point> holds {len(points)} numbers, not x y z triples")
+    points = points.reshape(-1, 3)
+    polygons, i = [], 0
+    while i < len(shape):
+        n = shape[i]
+        indices = shape[i + 1:i + 1 + n]
+        if n < 3 or len(indices) != n or min(indices) < 0 or max(indices) >= len(points):
+            raise ObjectModelError(f"{where}: <shape> entry {len(polygons)} is not a count >= 3 and that many "
+                                   f"indices of its {len(points)} points")
+        polygons.append(points[indices])
+        i += 1 + n
+    if not polygons:
+        raise ObjectModelError(f"{where}: no polygon in <shape>")
+    return polygons
+
+
+def read_object_srdf(path: Path) -> tuple[str, tuple[Handle, ...], ContactSurface]:
+    """(name, handles, contact surface) of an object SRDF."""
+    root = read_srdf(path)
     handles = []
     for k, el in enumerate(root.findall("handle")):
         name = el.get("name") or f"handle{k}"
@@ -115,23 +144,7 @@ def read_object_srdf(path: Path) -> tuple[str, tuple[Handle, ...], ContactSurfac
     contact = root.find("contact")
     if contact is None:
         raise ObjectModelError(f"{path.name}: no <contact> element: the object could not be placed")
-    where = f"{path.name}: <contact name={contact.get('name')!r}>"
-    try:
-        points = np.array([float(t) for t in (contact.findtext("point") or "").split()]).reshape(-1, 3)
-        shape = [int(t) for t in (contact.findtext("shape") or "").split()]
-    except ValueError as exc:
-        raise ObjectModelError(f"{where}: <point>/<shape> must be numbers: {exc}") from None
-    polygons, i = [], 0
-    while i < len(shape):
-        n = shape[i]
-        indices = shape[i + 1:i + 1 + n]
-        if n < 3 or len(indices) != n or min(indices) < 0 or max(indices) >= len(points):
-            raise ObjectModelError(f"{where}: <shape> entry {len(polygons)} is not a count >= 3 and that many "
-                                   f"indices of its {len(points)} points")
-        polygons.append(points[indices])
-        i += 1 + n
-    if not polygons:
-        raise ObjectModelError(f"{where}: no polygon in <shape>")
+    polygons = contact_polygons(contact, f"{path.name}: <contact name={contact.get('name')!r}>")
     surface = ContactSurface(contact.get("name") or "surface",
                              tuple(_frozen(ordered_outward(p, (0.0, 0.0, 0.0))) for p in polygons))
     return root.get("name") or path.stem, tuple(handles), surface
@@ -245,13 +258,18 @@ def _cached(type_id: str, mesh_path: str, srdf_path: str, scale: float, stamps: 
     return mesh_object(type_id, Path(mesh_path), Path(srdf_path), scale)
 
 
-def mesh_object_cached(type_id: str, mesh_path: str, srdf_path: str, scale: float) -> MeshObject:
-    """`mesh_object`, made once per process for files unchanged since (size and mtime)."""
+def file_stamps(*paths: str) -> tuple[tuple[int, int], ...]:
+    """(size, mtime) of each file: what a cache of models made from them is keyed by."""
     stamps = []
-    for path in (mesh_path, srdf_path):
+    for path in paths:
         try:
             info = Path(path).stat()
         except OSError as exc:
             raise ObjectModelError(f"{path}: {exc.strerror or exc}") from None
         stamps.append((info.st_size, info.st_mtime_ns))
-    return _cached(type_id, mesh_path, srdf_path, scale, tuple(stamps))
+    return tuple(stamps)
+
+
+def mesh_object_cached(type_id: str, mesh_path: str, srdf_path: str, scale: float) -> MeshObject:
+    """`mesh_object`, made once per process for files unchanged since (size and mtime)."""
+    return _cached(type_id, mesh_path, srdf_path, scale, file_stamps(mesh_path, srdf_path))

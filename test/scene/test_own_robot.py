@@ -139,3 +139,12 @@ def test_a_continuous_joint_plans_through_pi_and_validates(tmp_path, capsys):
     capsys.readouterr()
     assert cli_main(["validate", str(saved)]) == 0
     assert capsys.readouterr().out.startswith("valid:")
+    # The same path unwrapped (as the trajectory is: the wrist past pi) is the same motion: valid.
+    data = json.loads(saved.read_text())
+    unwrapped = spec.space.unwrap(q)
+    assert np.max(np.abs(unwrapped[:, 6])) > math.pi
+    for waypoint, values in zip(data["waypoints"], unwrapped):
+        waypoint["q"] = values.tolist()
+    saved.write_text(json.dumps(data))
+    assert cli_main(["validate", str(saved)]) == 0
+    assert capsys.readouterr().out.startswith("valid:")
