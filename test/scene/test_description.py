@@ -158,6 +158,10 @@ BAD = {
         _without_limit(_typed(XARM_URDF, "joint1", "continuous"), "joint1"), XARM_SRDF, name="bad_cont",
         franka_hand_flange="link_eef")),
         r"URDF joint 'joint1' \(continuous\) has no <limit velocity=...>"),
+    "continuous finger": (lambda: register_robot(description_from_strings(
+        _typed(PANDA_URDF, "panda_finger_joint1", "continuous"), PANDA_SRDF, name="bad_finger",
+        gripper={"link": "panda_hand"}, base_dir=MODELS_DIR)),
+        r"finger joint 'panda_finger_joint1' is continuous"),
     "planar": (lambda: register_robot(description_from_strings(
         _typed(XARM_URDF, "joint1", "planar"), XARM_SRDF, name="bad_planar", franka_hand_flange="link_eef")),
         r"URDF joint 'joint1': type 'planar' is not supported \(revolute, prismatic, continuous\)"),
