@@ -35,7 +35,6 @@ import pinocchio as pin
 from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
-from demo_planner_ros.scene.collision import interpolate
 from demo_planner_ros.scene.placement import placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
@@ -151,8 +150,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     q = path.configurations()
     last = len(q) - 1
     q_start = scene.start_configuration()
+    space = scene.robot.space      # motions of continuous joints wrap around
     for where, k in (("start", 0), ("end", last)):
-        distance = float(np.linalg.norm(q[k] - q_start))
+        distance = space.distance(q_start, q[k])
         if distance > p.q_tolerance:
             problems.append(f"start/goal configuration: waypoint {k}: robot {where} configuration is not the "
                             f"start configuration (distance {distance:.2e} > {p.q_tolerance:g})")
@@ -165,7 +165,9 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
                 dt = float(np.linalg.norm(expected.translation - poses[k][i].translation))
                 problems.append(f"start/goal placement: waypoint {k}: object {oid} is {dt * 1000:.1f} mm from "
                                 f"the task's {where} placement (SE3 error {error:.2e} > {p.se3_precision:g})")
-    outside = np.any((q < scene.robot.lower - 1e-9) | (q > scene.robot.upper + 1e-9), axis=1)
+    # A continuous joint has no limits: any value is its angle in [-pi, pi].
+    in_range = space.normalize(q)
+    outside = np.any((in_range < scene.robot.lower - 1e-9) | (in_range > scene.robot.upper + 1e-9), axis=1)
     if np.any(outside):
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
@@ -182,10 +184,10 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         held0 = w0.held
         _check_placed_motion(scene, object_ids, raw, poses, q, placed, k, {held0, w1.held}, p, problems)
         if w0.state != w1.state:
-            if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
+            if np.max(np.abs(space.difference(q[k], q[k + 1]))) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
             continue
-        step = float(np.max(np.abs(q[k + 1] - q[k])))
+        step = float(np.max(np.abs(space.difference(q[k], q[k + 1]))))
         if step > p.max_waypoint_step + 1e-9:
             problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
                             f"(> {p.max_waypoint_step})")
@@ -199,7 +201,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         if checker is None:
             checker = scene.checker_for(placements, grasp)
             checkers[key] = checker
-        samples = interpolate(q[k], q[k + 1], p.resolution)
+        samples = space.interpolate(q[k], q[k + 1], p.resolution)
         report.checked_configurations += len(samples)
         if checker.static_collisions:
             # Resting bodies that collide whatever the robot does: once per state and poses.

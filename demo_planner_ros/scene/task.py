@@ -11,6 +11,12 @@ Format (see config/tasks/*.yaml):
     default_robot: panda
     furniture:
       - {id: table, type: table, pose: {xyz: [...], quat_xyzw: [...]}, params: {desk_size: [...]}}
+      - id: bench                        # furniture of one's own: a mesh + an SRDF with HPP <contact>
+        type: my_bench                   #   supports (scene.mesh_furniture); type names its kind
+        mesh: meshes/bench.obj           # OBJ, STL or DAE, relative to this file
+        srdf: srdf/bench.srdf
+        scale: 1.0                       # optional: the mesh's unit
+        pose: {xyz: [...], quat_xyzw: [...]}
     objects:
       - id: cracker_box
         type: YCBV_02
@@ -19,6 +25,11 @@ Format (see config/tasks/*.yaml):
     sequence: [cracker_box, ...]         # optional pick order; default: each object in turn
     robots:
       panda: {base_poses: [{xyz: [...], quat_xyzw: [...]}, ...]}
+      my_arm:                            # a robot of one's own: its description (see scene.description)
+        robot: ../robots/my_arm.yaml     # a robot YAML (relative to this file), or the same keys inline:
+                                         # {urdf: ..., srdf: ..., franka_hand: {flange: ..., pose: ...}}
+        sampling: {x: [min, max], y: [...], z: [...], yaw: [...]}    # for `demo-planner sample-poses`
+        base_poses: []
 
 A placement whose support is `robot_platform` (the KMR's top) gives its pose in the platform link frame.
 """
@@ -35,7 +46,9 @@ import yaml
 from demo_planner_ros.bounded_yaml import YamlBoundError, load_yaml
 from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
-from demo_planner_ros.scene.robots import ROBOT_NAMES, robot_spec
+from demo_planner_ros.scene.description import DescriptionError, description_from_dict, load_robot_yaml
+from demo_planner_ros.scene.objects import register_object_type
+from demo_planner_ros.scene.robots import known_robot_names, register_robot, robot_spec
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -67,6 +80,8 @@ class FurnitureSpec:
     type: str
     pose: pin.SE3
     params: dict[str, Any]
+    # Furniture of one's own: {mesh, srdf, scale} as written (paths relative to the task file).
+    model: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +101,8 @@ class ObjectSpec:
     id: str
     type: str
     placements: tuple[Placement, ...]
+    # An object of one's own: {mesh, srdf, scale} as written (paths relative to the task file).
+    model: dict[str, Any] | None = None
 
 
 @dataclass
@@ -113,6 +130,8 @@ class Task:
     # an imported benchmark recording whose hand contacts are curated (no debouncing). A planner
     # configuration's own segmentation settings win over them (`PlannerConfig.segmentation_for`).
     segmentation: dict[str, float] = field(default_factory=dict)
+    # Robots of one's own: the `robot:` entry as written (a robot YAML path or a mapping), by name.
+    robot_descriptions: dict[str, Any] = field(default_factory=dict)
 
     @property
     def object_ids(self) -> list[str]:
@@ -137,7 +156,7 @@ class Task:
 
     def base_poses(self, robot: str) -> list[pin.SE3]:
         if robot not in self.robots:
-            known = "" if robot in ROBOT_NAMES else f"; known robots: {', '.join(ROBOT_NAMES)}"
+            known = "" if robot in known_robot_names() else f"; known robots: {', '.join(known_robot_names())}"
             raise TaskError(f"task {self.name}: robot {robot!r} is not set up for this task "
                             f"(robots of this task: {', '.join(self.robots)}{known})")
         if not self.robots[robot]:
@@ -164,11 +183,11 @@ class Task:
         if self.segmentation:
             out["segmentation"] = dict(self.segmentation)
         out["furniture"] = [
-            {"id": f.id, "type": f.type, "pose": pose_to_dict(f.pose), "params": dict(f.params)}
+            {"id": f.id, "type": f.type, **(f.model or {}), "pose": pose_to_dict(f.pose), "params": dict(f.params)}
             for f in self.furniture
         ]
         out["objects"] = [
-            {"id": o.id, "type": o.type,
+            {"id": o.id, "type": o.type, **(o.model or {}),
              "placements": [{"support": p.support, "pose": pose_to_dict(p.pose)} for p in o.placements]}
             for o in self.objects
         ]
@@ -176,6 +195,8 @@ class Task:
         out["robots"] = {}
         for name, poses in self.robots.items():
             entry: dict[str, Any] = {}
+            if name in self.robot_descriptions:
+                entry["robot"] = self.robot_descriptions[name]
             if name in self.robot_sampling:
                 entry["sampling"] = {k: list(v) for k, v in self.robot_sampling[name].items()}
             entry["base_poses"] = [pose_to_dict(p) for p in poses]
@@ -223,20 +244,88 @@ def _pose(d: Any, where: str) -> pin.SE3:
         raise TaskError(f"{where}: bad pose: {exc}") from None
 
 
+TOP_KEYS = ("name", "description", "demonstration", "default_robot", "key_poses", "straight_carries",
+            "segmentation", "furniture", "objects", "sequence", "robots")
+FURNITURE_KEYS = ("id", "type", "pose", "params", "mesh", "srdf", "scale")
+OBJECT_KEYS = ("id", "type", "placements", "mesh", "srdf", "scale")
+PLACEMENT_KEYS = ("support", "pose")
+ROBOT_KEYS = ("robot", "sampling", "base_poses", "start_q")
+
+
+def _known_keys(d: Any, keys: tuple[str, ...], where: str) -> None:
+    """TaskError naming the first key of mapping `d` that the schema does not have."""
+    if isinstance(d, dict):
+        for key in d:
+            if key not in keys:
+                name = f"{where}.{key}" if where else str(key)
+                raise TaskError(f"{name}: unknown key (known: {', '.join(keys)})")
+
+
+def _mesh_entry(d: dict, where: str, source: Path | None) -> tuple[dict[str, Any], dict[str, Path], float]:
+    """(the `mesh` + `srdf` [+ `scale`] entry as written, the two paths resolved, the scale)."""
+    base = source.parent if source is not None else Path.cwd()
+    entry: dict[str, Any] = {}
+    for key in ("mesh", "srdf"):
+        value = _require(d, key, where, str)
+        entry[key] = value
+    scale = d.get("scale", 1.0)
+    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
+        raise TaskError(f"{where}.scale: expected a positive number (e.g. 0.001 for a mesh in mm), got {scale!r}")
+    if "scale" in d:
+        entry["scale"] = scale
+    paths = {k: Path(entry[k]) if Path(entry[k]).is_absolute() else base / entry[k] for k in ("mesh", "srdf")}
+    return entry, paths, float(scale)
+
+
+def _mesh_object_type(o: dict, where: str, source: Path | None) -> dict[str, Any]:
+    """Register an object of one's own (`mesh` + `srdf` [+ `scale`]); its entry as written."""
+    from demo_planner_ros.scene.mesh_objects import ObjectModelError, mesh_object_cached
+
+    entry, paths, scale = _mesh_entry(o, where, source)
+    try:
+        made = mesh_object_cached(_require(o, "type", where, str), str(paths["mesh"]), str(paths["srdf"]), scale)
+    except ObjectModelError as exc:
+        raise TaskError(f"{where}: {exc}") from None
+    register_object_type(made.object_type)
+    return entry
+
+
+def _mesh_furniture_kind(f: dict, where: str, source: Path | None) -> dict[str, Any]:
+    """Register furniture of one's own (`mesh` + `srdf` with its <contact> supports [+ `scale`])
+    as the furniture kind its `type` names; its entry as written."""
+    from demo_planner_ros.scene.furniture import register_furniture_kind
+    from demo_planner_ros.scene.mesh_furniture import mesh_furniture_cached
+    from demo_planner_ros.scene.mesh_objects import ObjectModelError
+
+    entry, paths, scale = _mesh_entry(f, where, source)
+    if f.get("params"):
+        raise TaskError(f"{where}.params: a mesh furniture takes none (its shape is the mesh)")
+    kind = _require(f, "type", where, str)
+    try:
+        made = mesh_furniture_cached(kind, str(paths["mesh"]), str(paths["srdf"]), scale)
+        register_furniture_kind(kind, made.piece)
+    except (ObjectModelError, ValueError) as exc:
+        raise TaskError(f"{where}: {exc}") from None
+    return entry
+
+
 def task_from_dict(data: Any, source: Path | None = None) -> Task:
     """Validate a parsed task file; raises TaskError naming the first bad field."""
     if not isinstance(data, dict):
         raise TaskError("task file: expected a mapping at the top level")
+    _known_keys(data, TOP_KEYS, "")
     name = _require(data, "name", "", str)
     description = str(data.get("description", ""))
 
     furniture = []
     for i, f in enumerate(_require(data, "furniture", "", list)):
         where = f"furniture[{i}]"
+        _known_keys(f, FURNITURE_KEYS, where)
+        model = _mesh_furniture_kind(f, where, source) if isinstance(f, dict) and ("mesh" in f or "srdf" in f) else None
         furniture.append(FurnitureSpec(
             id=_require(f, "id", where, str), type=_require(f, "type", where, str),
             pose=_pose(_require(f, "pose", where, dict), f"{where}.pose"),
-            params=dict(f.get("params") or {})))
+            params=dict(f.get("params") or {}), model=model))
     furniture_ids = [f.id for f in furniture]
     if len(set(furniture_ids)) != len(furniture_ids):
         raise TaskError("furniture: ids must be unique")
@@ -244,19 +333,22 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     objects = []
     for i, o in enumerate(_require(data, "objects", "", list)):
         where = f"objects[{i}]"
+        _known_keys(o, OBJECT_KEYS, where)
+        model = _mesh_object_type(o, where, source) if isinstance(o, dict) and ("mesh" in o or "srdf" in o) else None
         placements = []
         raw_placements = _require(o, "placements", where, list)
         if len(raw_placements) < 2:
             raise TaskError(f"{where}.placements: needs at least a start and a goal placement")
         for k, p in enumerate(raw_placements):
             pw = f"{where}.placements[{k}]"
+            _known_keys(p, PLACEMENT_KEYS, pw)
             support = _require(p, "support", pw, str)
             if support != ROBOT_PLATFORM and support not in furniture_ids:
                 raise TaskError(f"{pw}.support: unknown support {support!r} "
                                 f"(furniture ids: {', '.join(furniture_ids)}, or {ROBOT_PLATFORM})")
             placements.append(Placement(support, _pose(_require(p, "pose", pw, dict), f"{pw}.pose")))
         objects.append(ObjectSpec(_require(o, "id", where, str), _require(o, "type", where, str),
-                                  tuple(placements)))
+                                  tuple(placements), model))
     if not objects:
         raise TaskError("objects: a task needs at least one object")
     object_ids = [o.id for o in objects]
@@ -279,8 +371,13 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     robots: dict[str, list[pin.SE3]] = {}
     start_q: dict[str, list[float]] = {}
     sampling: dict[str, dict[str, list[float]]] = {}
+    descriptions: dict[str, Any] = {}
     for robot_name, entry in _require(data, "robots", "", dict).items():
         where = f"robots.{robot_name}"
+        _known_keys(entry, ROBOT_KEYS, where)
+        if isinstance(entry, dict) and "robot" in entry:
+            _register_task_robot(str(robot_name), entry["robot"], source, f"{where}.robot")
+            descriptions[str(robot_name)] = entry["robot"]
         try:
             spec = robot_spec(str(robot_name))
         except ValueError as exc:
@@ -302,7 +399,7 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
     default_robot = str(data.get("default_robot", next(iter(robots))))
     if default_robot not in robots:
         raise TaskError(f"default_robot: {default_robot!r} is not one of the task's robots "
-                        f"({', '.join(robots)}; known robots: {', '.join(ROBOT_NAMES)})")
+                        f"({', '.join(robots)}; known robots: {', '.join(known_robot_names())})")
 
     key_poses = str(data.get("key_poses", "demonstration"))
     if key_poses not in KEY_POSE_SOURCES:
@@ -322,7 +419,22 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
                 sequence=list(sequence), robots=robots, default_robot=default_robot,
                 demonstration=demonstration, source=source, robot_start_q=start_q, robot_sampling=sampling,
                 key_poses=key_poses, straight_carries=bool(data.get("straight_carries", False)),
-                segmentation=dict(segmentation))
+                segmentation=dict(segmentation), robot_descriptions=descriptions)
+
+
+def _register_task_robot(name: str, entry: Any, source: Path | None, where: str) -> None:
+    """Register a task's own robot from its `robot:` entry (TaskError naming the key)."""
+    base = source.parent if source is not None else Path.cwd()
+    try:
+        if isinstance(entry, str):
+            description = load_robot_yaml(Path(entry) if Path(entry).is_absolute() else base / entry, name=name)
+        elif isinstance(entry, dict):
+            description = description_from_dict({**entry, "name": name}, base, where)
+        else:
+            raise TaskError(f"{where}: expected a robot YAML path or a mapping with urdf (and srdf, franka_hand)")
+        register_robot(description)
+    except DescriptionError as exc:
+        raise TaskError(f"{where}: {exc}" if not str(exc).startswith(where) else str(exc)) from None
 
 
 def segmentation_params(overrides: dict[str, Any]):
