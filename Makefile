@@ -33,7 +33,7 @@ INTERFACES := msg_schemas/CMakeLists.txt msg_schemas/package.xml \
 # The ROS wheels install a ROS prefix (share/, lib/, include/) into the venv itself.
 ROS_ENV := PATH="$(VENV)/bin:$$PATH" CMAKE_PREFIX_PATH="$(VENV)" AMENT_PREFIX_PATH="$(VENV)"
 
-.PHONY: setup test lint demo bench-collision bench-overhead bench-gtamp msgs clean-build
+.PHONY: setup test lint ros2cli demo bench-collision bench-overhead bench-gtamp msgs clean-build
 
 setup: $(STAMPS)/requirements $(STAMPS)/msgs $(STAMPS)/editable
 
@@ -80,8 +80,15 @@ $(STAMPS)/editable: setup.py setup.cfg pyproject.toml package.xml resource/demo_
 	ln -sfn "$(ROOT)/bags" "$(SHARE)/bags"
 	mkdir -p "$(STAMPS)" && touch "$@"
 
+# The real `ros2` CLI for test/ros/test_ros2_cli.py, installed from ../shared/ros2cli (ros2cli's jazzy
+# sources) when that folder is there; it is a test tool, not a dependency of the package, and those
+# tests skip, saying why, where it is absent.
+ROS2CLI := $(abspath $(ROOT)/../shared/ros2cli)
+ros2cli: $(STAMPS)/requirements
+	if [ -f "$(ROS2CLI)/install.sh" ] && [ ! -x "$(VENV)/bin/ros2" ]; then bash "$(ROS2CLI)/install.sh" "$(VENV)"; fi
+
 # pytest's exit code 5 (no test collected) is a failure here, not a quiet success.
-test: setup
+test: setup ros2cli
 	rc=0; "$(PY)" -m pytest $(PYTEST_ARGS) || rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
