@@ -89,7 +89,8 @@ def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"bag replay rate (default 1, faster if the bag lasts over {MAX_REPLAY_S:g} s)")
     parser.add_argument("--max-time", type=float, default=60.0, help="planning time limit in seconds")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID (default: the exported ROS_DOMAIN_ID, else one from the pid)")
 
 
 def add_plan_arguments(parser: argparse.ArgumentParser) -> None:

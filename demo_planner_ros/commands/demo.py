@@ -44,6 +44,19 @@ def _ros_env(domain_id: int) -> dict[str, str]:
     return env
 
 
+def demo_domain_id(requested: int | None) -> int:
+    """--domain-id, else an exported ROS_DOMAIN_ID (so that a second terminal on that domain can watch
+    the demo with `ros2 topic echo`), else one picked from the pid, apart from other demos."""
+    if requested is not None:
+        return requested
+    exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if exported:
+        if not exported.isdigit() or not 0 <= int(exported) <= 232:
+            raise SystemExit(f"demo: ROS_DOMAIN_ID={exported!r} is not a domain id (0-232)")
+        return int(exported)
+    return 1 + (os.getpid() * 7) % 100
+
+
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> tuple[int | None, float]:
     """SIGINT, then wait; returns (exit code, seconds it took). Killed if it does not stop in time."""
     started = time.monotonic()
@@ -157,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     task = load_task(args.task)
     robot, pose_id = task.default_robot, 0
-    domain_id = args.domain_id if args.domain_id is not None else 1 + (os.getpid() * 7) % 100
+    domain_id = demo_domain_id(args.domain_id)
     env = _ros_env(domain_id)
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
 
