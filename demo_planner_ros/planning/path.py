@@ -29,6 +29,9 @@ class Waypoint:
     q: np.ndarray
     state: int              # index into the constraint graph's states
     locked: bool = False    # part of a transition's approach or lift: the shortcut keeps it
+    # Which transition (grasp or release edge of the search) the motion ending here belongs to; -1 for
+    # a free motion. Two transitions' locked ends may be joined by a free one: that is a transit.
+    transition: int = -1
 
 
 def path_length(configurations: list[np.ndarray] | np.ndarray) -> float:
@@ -77,7 +80,7 @@ def _drop_duplicates(path: list[Waypoint]) -> list[Waypoint]:
     for w in path[1:]:
         last = out[-1]
         if w.state == last.state and np.allclose(w.q, last.q, atol=1e-12):
-            out[-1] = Waypoint(last.q, last.state, last.locked or w.locked)
+            out[-1] = Waypoint(last.q, last.state, last.locked or w.locked, last.transition)
             continue
         out.append(w)
     return out
@@ -89,7 +92,7 @@ def densify(waypoints: list[Waypoint], max_step: float) -> list[Waypoint]:
     for prev, cur in zip(waypoints, waypoints[1:]):
         if cur.state == prev.state:
             for q in interpolate(prev.q, cur.q, max_step, include_start=False)[:-1]:
-                out.append(Waypoint(q, cur.state, prev.locked and cur.locked))
+                out.append(Waypoint(q, cur.state, prev.locked and cur.locked, cur.transition))
         out.append(cur)
     return out
 
@@ -145,30 +148,35 @@ def manipulation_steps(waypoints: list[Waypoint], graph: ConstraintGraph) -> lis
     n = len(waypoints)
     for k in range(n - 1):
         s0, s1 = waypoints[k].state, waypoints[k + 1].state
-        lock0, lock1 = waypoints[k].locked, waypoints[k + 1].locked
         a, b = graph.states[s0], graph.states[s1]
         if a.index != b.index:
             held = (b if b.is_grasp else a).grasp
             emit("grasp" if b.is_grasp else "release", held.object_id, held.handle.name, k, k + 1)
         elif a.is_grasp:
             emit("transfer", a.grasp.object_id, a.grasp.handle.name, k, k + 1)
-        elif lock0 and lock1:
-            # Locked placement-state motion touches a grasp: approach before it, retreat after it.
-            nxt = next((graph.states[w.state] for w in waypoints[k + 1:] if w.state != s0), None)
-            prv = next((graph.states[w.state] for w in reversed(waypoints[:k + 1]) if w.state != s0), None)
-            if steps and steps[-1].action == "release":
-                emit("retreat", steps[-1].object_id, steps[-1].handle, k, k + 1)
-            elif steps and steps[-1].action == "retreat":
-                emit("retreat", steps[-1].object_id, steps[-1].handle, k, k + 1)
-            elif nxt is not None and nxt.is_grasp:
-                emit("approach", nxt.grasp.object_id, nxt.grasp.handle.name, k, k + 1)
-            elif prv is not None and prv.is_grasp:
-                emit("retreat", prv.grasp.object_id, prv.grasp.handle.name, k, k + 1)
-            else:
-                emit("transit", "", "", k, k + 1)
+        elif waypoints[k + 1].transition >= 0:
+            # A transition's own motion in a placement state: the approach of the grasp it leads to, or
+            # the retreat from the release it comes from.
+            held = _transition_grasp(waypoints, graph, k + 1)
+            action = "approach" if held is not None and held[0] else "retreat"
+            emit(action, *(held[1] if held is not None else ("", "")), k, k + 1)
         else:
             emit("transit", "", "", k, k + 1)
     return steps
+
+
+def _transition_grasp(waypoints: list[Waypoint], graph: ConstraintGraph, k: int) -> tuple[bool, tuple[str, str]] | None:
+    """(True, grasp) when the transition of waypoint k grasps after it, (False, grasp) when it released
+    that grasp before it; None when it holds no grasp state (a path cut inside a transition)."""
+    transition = waypoints[k].transition
+    for forward, indices in ((True, range(k, len(waypoints))), (False, range(k, -1, -1))):
+        for j in indices:
+            if waypoints[j].transition != transition:
+                break
+            state = graph.states[waypoints[j].state]
+            if state.is_grasp:
+                return forward, (state.grasp.object_id, state.grasp.handle.name)
+    return None
 
 
 def task_reference(task) -> str:

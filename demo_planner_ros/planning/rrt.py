@@ -37,6 +37,10 @@ def _weighted_index(rng: np.random.Generator, weights: np.ndarray) -> int:
     return int(cdf.searchsorted(rng.random(), side="right"))
 
 
+# q, state, locked, transition, forest edge (a, b): see MultiTreeRRT._chain_waypoints.
+_ChainWaypoint = tuple[np.ndarray, int, bool, int, tuple[int, int] | None]
+
+
 @dataclass(frozen=True)
 class RrtParams:
     # Probability of sampling a transition (new tree) per iteration: 0.1 beat 0.2 and 0.35 on
@@ -360,21 +364,24 @@ class MultiTreeRRT:
                             self._waypoints(start, goal))
 
     def _waypoints(self, start: int, goal: int) -> list[Waypoint]:
-        return [Waypoint(q, state, locked) for q, state, locked, _ in self._chain_waypoints(start, goal)]
+        return [Waypoint(q, state, locked, transition)
+                for q, state, locked, transition, _ in self._chain_waypoints(start, goal)]
 
-    def _chain_waypoints(self, start: int, goal: int) -> list[tuple[np.ndarray, int, bool, tuple[int, int] | None]]:
-        """Waypoints start -> goal, each with the forest edge (a, b) whose motion ends at it."""
-        out: list[tuple[np.ndarray, int, bool, tuple[int, int] | None]] = []
+    def _chain_waypoints(self, start: int, goal: int) -> list[_ChainWaypoint]:
+        """Waypoints start -> goal: q, state, locked, the transition the motion ending there belongs to
+        (its edge's place along the chain, -1 for a free motion), and the forest edge (a, b) of that motion."""
+        out: list[_ChainWaypoint] = []
         chain = self.forest.path(start, goal)
         for k, (node, edge) in enumerate(chain):
             link = (chain[k - 1][0], node) if k > 0 else None
-            if edge is not None and edge.via:
+            transition = k if edge is not None and edge.via else -1
+            if transition >= 0:
                 for q, state in edge.via:
-                    out.append((q, state, True, link))
+                    out.append((q, state, True, transition, link))
             # Nodes at either end of a transition edge are its pre-grasp / lift: lock them too.
-            locked = bool(edge is not None and edge.via) or (
+            locked = transition >= 0 or (
                 k + 1 < len(chain) and bool(chain[k + 1][1] is not None and chain[k + 1][1].via))
-            out.append((self.forest.q[node], self.forest.state[node], locked, link))
+            out.append((self.forest.q[node], self.forest.state[node], locked, transition, link))
         return out
 
     def invalid_edges(self, segment_valid: Callable[[np.ndarray, np.ndarray, int], bool]) -> list[tuple[int, int]]:
@@ -382,7 +389,7 @@ class MultiTreeRRT:
         (a finer check than the search's)."""
         bad = []
         waypoints = self._chain_waypoints(self._start, self._goal)
-        for (q0, s0, _, _), (q1, s1, _, link) in zip(waypoints, waypoints[1:]):
+        for (q0, s0, *_), (q1, s1, _, _, link) in zip(waypoints, waypoints[1:]):
             if s0 == s1 and link is not None and link not in bad and not segment_valid(q0, q1, s0):
                 bad.append(link)
         return bad

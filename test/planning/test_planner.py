@@ -486,3 +486,26 @@ def test_fine_check_refuses_a_colliding_motion_remembers_each_segment_and_skips_
     assert fine.path_valid([Waypoint(q_start, state.index), Waypoint(near, state.index),
                             Waypoint(near, other.index)])
     assert not fine.path_valid([Waypoint(q_start, state.index), Waypoint(colliding, state.index)])
+
+
+def test_steps_between_two_transitions_joined_by_a_free_motion_read_retreat_transit_approach():
+    """A release's retreat end joined straight to the next pick's pre-grasp (both locked, so the
+    shortcut keeps them) is a transit: keypoint, iiwa, shelf_3, seed 2 read `retreat cracker_box`
+    over 80 points and then `grasp mustard_bottle` with no approach."""
+    from demo_planner_ros.planning.path import Waypoint, manipulation_steps
+
+    scene = Scene(load_task("shelf_2"), "panda", 0)
+    graph = ConstraintGraph(scene, list(scene.task.sequence))
+    p0, p1 = graph.placements[0].index, graph.placements[1].index
+    g0, g1 = graph.grasps[0][0], graph.grasps[1][0]
+    q = scene.start_configuration()
+    # (state, locked, transition): the motion ending at each waypoint
+    layout = [(p0, False, -1), (p0, True, -1), (p0, True, 2), (g0.index, True, 2), (g0.index, True, -1),
+              (g0.index, True, 5), (p1, True, 5), (p1, True, 5), (p1, True, -1), (p1, True, 9), (g1.index, True, 9)]
+    waypoints = [Waypoint(q, state, locked, transition) for state, locked, transition in layout]
+    steps = manipulation_steps(waypoints, graph)
+    assert [(s.action, s.object_id, s.first, s.last) for s in steps] == [
+        ("transit", "", 0, 1), ("approach", g0.grasp.object_id, 1, 2), ("grasp", g0.grasp.object_id, 2, 3),
+        ("transfer", g0.grasp.object_id, 3, 5), ("release", g0.grasp.object_id, 5, 6),
+        ("retreat", g0.grasp.object_id, 6, 7), ("transit", "", 7, 8), ("approach", g1.grasp.object_id, 8, 9),
+        ("grasp", g1.grasp.object_id, 9, 10)]
