@@ -292,7 +292,10 @@ class PlanOutcome:
                 "path_length_before_shortcut": round(self.path_length_before_shortcut, 4),
                 "num_grasps": self.num_grasps, "num_trees": self.num_trees,
                 "trajectory_duration": round(self.trajectory.duration, 3) if self.trajectory else 0.0,
-                "steps": [s.to_json() for s in self.steps],
+                # The trajectory's point indices, as the text output and PlanResult give them; the
+                # saved path's own (denser) waypoint indices under path_steps.
+                "steps": [s.to_json() for s in self.trajectory.steps] if self.trajectory else [],
+                "path_steps": [s.to_json() for s in self.steps],
                 "profile": {k: round(v, 4) for k, v in self.profile.items()}, "warnings": self.warnings}
 
 

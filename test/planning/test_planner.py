@@ -201,6 +201,16 @@ def test_plan_cli_json_and_save_path(tmp_path, capsys):
     assert set(saved) == {"task", "robot", "robot_pose_id", "robot_base_pose", "joint_names", "object_ids",
                           "waypoints", "steps"}
     assert set(saved["waypoints"][0]) == {"q", "objects", "state", "held"}
+    assert [s["last_point"] for s in printed["path_steps"]] == [s["last_point"] for s in saved["steps"]]
+    # The JSON's steps are the text output's (and PlanResult's): over the trajectory's points.
+    assert cli_main(["plan", "--task", "shelf_1", "--robot", "panda", "--robot-pose", "0", "--planner",
+                     "keypoint", "--seed", "1", "--max-time", "30"]) == 0
+    import re
+
+    step_line = r"^ +(\w+) +(\S+) +(\S+) +points (\d+)-(\d+)$"
+    text_steps = re.findall(step_line, capsys.readouterr().out, flags=re.MULTILINE)
+    assert text_steps and text_steps == [(s["action"], s["object_id"] or "-", s["handle"] or "-",
+                                          str(s["first_point"]), str(s["last_point"])) for s in printed["steps"]]
     assert cli_main(["plan", "--task", "shelf_1", "--planner", "nope"]) == 2
 
 
