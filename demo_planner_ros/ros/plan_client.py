@@ -2,11 +2,14 @@
 demo_planner_msgs/srv/PlanFromDemonstration "<yaml>"` does, without the ros2 CLI.
 
     plan_client "{task: shelf_1, planner: demo_guided, wait: true}" [--service /planner_node/plan]
-                [--timeout S] [--full]
+                [--timeout S] [--full] [--action]
 
 Prints the response as YAML, the trajectory as its point count unless --full (a plan's points run
-to hundreds of kilobytes). Exit status: 0 accepted (and, with wait, solved); 1 refused or failed;
-2 bad request text; 3 service not found or no answer in time.
+to hundreds of kilobytes). With `wait: false` it prints the job id and where its result will be.
+--action sends the request as a goal of ~/plan_demonstration instead (`wait` does not apply): one
+line per feedback message, Ctrl-C cancels the goal. Exit status: 0 accepted (and, with wait or
+--action, solved); 1 refused or failed; 2 bad request text; 3 service not found or no answer in
+time; 130 cancelled by Ctrl-C.
 
 `PlanClient` is the same client as a class (used by `demo-planner demo` and the tests): one node on
 its own executor, spun only while a call or a wait is in progress (no background thread).
@@ -59,7 +62,7 @@ def request_from_yaml(text: str) -> PlanFromDemonstration.Request:
     return set_message_fields(PlanFromDemonstration.Request(), values or {}, "PlanFromDemonstration request")
 
 
-def response_to_yaml(response: PlanFromDemonstration.Response, brief: bool = False) -> str:
+def response_to_yaml(response: PlanFromDemonstration.Response | PlanDemonstration.Result, brief: bool = False) -> str:
     data = message_to_data(response)
     if brief:
         points = data["result"]["trajectory"]["points"]
@@ -184,6 +187,33 @@ class PlanClient:
         self.spin_until(lambda: time.monotonic() >= settled, settle + 1.0)
         return True
 
+    def plan_goal(self, goal: PlanDemonstration.Goal, timeout: float,
+                  on_feedback: Callable[[Any], None] | None = None) -> PlanDemonstration.Result:
+        """Send a goal and wait for its result, calling on_feedback(feedback) meanwhile. Ctrl-C
+        (KeyboardInterrupt) cancels the goal and waits for the node to end it, then re-raises."""
+        if self.action is None or not self.action.wait_for_server(timeout_sec=min(timeout, 10.0)):
+            raise ServiceUnavailable(f"action {base_name(self.service)}/plan_demonstration not found")
+        deadline = time.monotonic() + timeout
+        sent = self.action.send_goal_async(
+            goal, feedback_callback=(lambda msg: on_feedback(msg.feedback)) if on_feedback else None)
+        handle = None
+        try:
+            self.spin_until(sent.done, max(0.0, deadline - time.monotonic()))
+            if not sent.done():
+                raise ServiceUnavailable(f"goal not answered within {timeout:g} s")
+            handle = sent.result()
+            if not handle.accepted:
+                return PlanDemonstration.Result(accepted=False, message="goal rejected by the node")
+            finished = handle.get_result_async()
+            if not self.spin_until(finished.done, max(0.0, deadline - time.monotonic())):
+                raise ServiceUnavailable(f"no result within {timeout:g} s")
+            return finished.result().result
+        except KeyboardInterrupt:
+            if handle is not None and handle.accepted:
+                cancelling = handle.cancel_goal_async()
+                self.spin_until(cancelling.done, 5.0)
+            raise
+
     def result_of(self, job_id: int, timeout: float) -> PlanResult | None:
         """The ~/result message of a job, waiting for it up to `timeout`."""
         found = lambda: next((r for r in self.results if r.job_id == job_id), None)
@@ -201,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="seconds to wait for the answer (default: max_planning_time + 30, or 120)")
     parser.add_argument("--full", action="store_true", help="print the trajectory's points, not only their count")
     parser.add_argument("--brief", action="store_true", help="the default: the trajectory's point count only")
+    parser.add_argument("--action", action="store_true",
+                        help="send it as a ~/plan_demonstration goal: feedback as it comes, Ctrl-C cancels")
     args = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     try:
         request = request_from_yaml(args.request)
@@ -208,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plan_client: error: {exc}", file=sys.stderr)
         return 2
     timeout = args.timeout or ((request.max_planning_time + 30.0) if request.max_planning_time > 0 else 120.0)
+    if args.action:
+        return _run_goal(args, request, timeout)
     print(f"requester: making request: {yaml.safe_dump(message_to_data(request), default_flow_style=True).strip()}")
     try:
         with PlanClient(args.service) as client:
@@ -217,10 +251,42 @@ def main(argv: list[str] | None = None) -> int:
         return 3
     except KeyboardInterrupt:
         return 130
+    if response.accepted and not request.wait:
+        base = base_name(args.service)
+        print(f"job {response.job_id}: {response.message}\n"
+              f"its result will be on {base}/result (latched): ros2 topic echo --once {base}/result; "
+              f"cancel it with: ros2 service call {base}/cancel std_srvs/srv/Trigger")
+        return 0
     print("response:")
     print(response_to_yaml(response, brief=not args.full), end="")
     ok = response.accepted and (not request.wait or response.result.success)
     return 0 if ok else 1
+
+
+def feedback_line(feedback: Any) -> str:
+    """One line of a goal's feedback."""
+    where = f", {feedback.queue_position} ahead" if feedback.state == "queued" else ""
+    return (f"feedback: job {feedback.job_id} {feedback.state}{where}: {feedback.iterations} iterations, "
+            f"{feedback.trees} trees, {feedback.nodes} nodes, {feedback.elapsed:.1f} s")
+
+
+def _run_goal(args: argparse.Namespace, request: PlanFromDemonstration.Request, timeout: float) -> int:
+    values = message_to_data(request)
+    values.pop("wait")
+    goal = set_message_fields(PlanDemonstration.Goal(), values, "PlanDemonstration goal")
+    print(f"sending goal: {yaml.safe_dump(values, default_flow_style=True).strip()}", flush=True)
+    try:
+        with PlanClient(args.service) as client:
+            result = client.plan_goal(goal, timeout, on_feedback=lambda f: print(feedback_line(f), flush=True))
+    except ServiceUnavailable as exc:
+        print(f"plan_client: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("plan_client: cancelled the goal (Ctrl-C)", flush=True)
+        return 130
+    print("result:")
+    print(response_to_yaml(result, brief=not args.full), end="")
+    return 0 if result.accepted and result.result.success else 1
 
 
 if __name__ == "__main__":
