@@ -11,6 +11,7 @@ import time
 
 import pytest
 import yaml
+
 from ros_harness import ServedNode
 
 TIMEOUT_S = 60.0
