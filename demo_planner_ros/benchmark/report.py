@@ -18,6 +18,7 @@ import html
 import json
 import math
 import re
+import textwrap
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -260,12 +261,13 @@ def _bars(ax, groups: list[Any], planners: list[str], value_of, metric: str) -> 
     ax.grid(axis="y", alpha=0.3)
 
 
-def _legend(fig, ax) -> None:
-    """One legend for the figure, under the title, clear of the bars."""
+def _heading(fig, ax, title: str) -> None:
+    """The figure's title, wrapped to its width (a one-column figure clipped it), and one legend
+    under the panels. The figure is made with layout="constrained", which keeps both in it."""
+    width_chars = max(20, int(fig.get_figwidth() * 72 / (12 * 0.55)))   # 12 pt title, ~0.55 em a character
+    fig.suptitle("\n".join(textwrap.wrap(title, width_chars)), fontsize=12)
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.93), ncol=len(labels), fontsize=8,
-               frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.88))
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
 
 
 def plot_summary(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
@@ -276,13 +278,13 @@ def plot_summary(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     planners = _ordered({k[2] for k in stats}, PLANNER_ORDER)
     paths = []
     for metric in METRICS:
-        fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 0.8, 3.4), squeeze=False)
+        fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 0.8, 3.8), squeeze=False,
+                                 layout="constrained")
         for ax, task in zip(axes[0], tasks):
             robots = _ordered({k[1] for k in stats if k[0] == task}, ("panda", "ur5", "iiwa", "kmr_iiwa"))
             _bars(ax, robots, planners, lambda r, p, t=task: stats.get((t, r, p)), metric)
             ax.set_title(task)
-        fig.suptitle(METRICS[metric][3] + ("" if metric == "success_rate" else " (median, 25-75 %)"))
-        _legend(fig, axes[0][0])
+        _heading(fig, axes[0][0], METRICS[metric][3] + ("" if metric == "success_rate" else " (median, 25-75 %)"))
         path = out_dir / f"{metric}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
@@ -297,14 +299,13 @@ def plot_paper(stats: dict[tuple[str, str, str], CellStats], out_dir: Path) -> P
     tasks = _ordered({k[0] for k in stats})
     planners = _ordered({k[2] for k in stats}, PLANNER_ORDER)
     fig, axes = plt.subplots(len(PAPER_METRICS), len(tasks), figsize=(3.4 * len(tasks) + 0.8, 2.6 * 4 + 0.6),
-                             squeeze=False)
+                             squeeze=False, layout="constrained")
     for row, metric in zip(axes, PAPER_METRICS):
         for ax, task in zip(row, tasks):
             robots = _ordered({k[1] for k in stats if k[0] == task}, ("panda", "ur5", "iiwa", "kmr_iiwa"))
             _bars(ax, robots, planners, lambda r, p, t=task: stats.get((t, r, p)), metric)
             ax.set_title(task, fontsize=9)
-    fig.suptitle("success rate; planning time, path length, grasps: median, 25-75 %")
-    _legend(fig, axes[0][0])
+    _heading(fig, axes[0][0], "success rate; planning time, path length, grasps: median, 25-75 %")
     path = out_dir / "paper.png"
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -319,13 +320,13 @@ def plot_per_pose(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
         by_pose = {k: cell_stats(v) for k, v in group(recs, ("robot_pose_id", "planner")).items()}
         poses = sorted({k[0] for k in by_pose})
         planners = _ordered({k[1] for k in by_pose}, PLANNER_ORDER)
-        fig, axes = plt.subplots(2, 2, figsize=(max(7.0, 0.5 * len(poses) * len(planners) + 3), 6.0))
+        fig, axes = plt.subplots(2, 2, figsize=(max(7.0, 0.5 * len(poses) * len(planners) + 3), 6.0),
+                                 layout="constrained")
         for ax, metric in zip(axes.flat, METRICS):
             _bars(ax, poses, planners, lambda pose, p, cells=by_pose: cells.get((pose, p)), metric)
             ax.set_xlabel("robot base pose")
             ax.set_title(METRICS[metric][3])
-        fig.suptitle(f"{task}, {robot}: per robot base pose (median, 25-75 %)")
-        _legend(fig, axes[0][0])
+        _heading(fig, axes[0][0], f"{task}, {robot}: per robot base pose (median, 25-75 %)")
         path = out_dir / f"poses_{task}_{robot}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
