@@ -44,8 +44,10 @@ $(PY):
 		|| { echo "error: $(PYTHON) is not Python 3.11 (set PYTHON=...)" >&2; exit 1; }
 	"$(PYTHON)" -m venv "$(VENV)"
 
+# pip's own progress shows: the first install takes a few minutes.
 $(STAMPS)/requirements: $(REQUIREMENTS) | $(PY)
-	"$(PY)" -m pip install --disable-pip-version-check -q \
+	@echo "setup: installing the pinned wheels into .venv (first time: 2-5 minutes)"
+	"$(PY)" -m pip install --disable-pip-version-check --progress-bar on \
 		-r requirements/base.txt -r requirements/hpp.txt -c requirements/lock.txt
 	mkdir -p "$(STAMPS)" && touch "$@"
 
@@ -54,6 +56,7 @@ $(STAMPS)/requirements: $(REQUIREMENTS) | $(PY)
 $(STAMPS)/msgs: $(INTERFACES) $(STAMPS)/requirements
 	bash tools/ensure_system_deps.sh "$(PYTHON)"
 	mkdir -p "$(MSG_BUILD)"
+	@echo "setup: building the demo_planner_msgs interfaces (CMake + rosidl, about a minute; logs in $(MSG_BUILD))"
 	$(ROS_ENV) cmake -S msg_schemas -B "$(MSG_BUILD)" -DCMAKE_INSTALL_PREFIX="$(VENV)" \
 		-DPython3_EXECUTABLE="$(PY)" -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release \
 		> "$(MSG_BUILD)/configure.log" 2>&1 || { cat "$(MSG_BUILD)/configure.log"; exit 1; }
