@@ -275,31 +275,34 @@ def _demonstration(commands: _Commands, demo, scene) -> None:
                 commands.transform(node, se3_from_xyzquat(poses[frame], f"demonstration {oid}"))
 
 
-def _camera(commands: _Commands, scene, gripper_points: np.ndarray) -> None:
-    """Orbit target at the middle of the furniture and the gripper path, seen from the robot's side;
-    a light background, no axes."""
-    points = [gripper_points]
-    for piece in scene.furniture:
-        points += [s.placement.translation[None] for s in piece.shapes]
-    points = np.vstack(points)
-    lo, hi = points.min(axis=0), points.max(axis=0)
+# meshcat's camera: 75 degrees of vertical field of view; the page is wider than tall, so the
+# vertical one bounds what fits.
+CAMERA_FOV_DEG = 75.0
+# Link origins stand for the robot's meshes: the sphere around them grows by a link's reach.
+LINK_MARGIN_M = 0.12
+
+
+def _camera(commands: _Commands, scene, framed: np.ndarray) -> dict[str, list[float]]:
+    """Orbit target at the centre of everything the plan shows (furniture, robot links and objects
+    over the whole motion, the gripper path), from the robot's side, far enough that the sphere
+    around it all fits the view (the page cut the arm off at the top); a light background, no axes.
+    Returns the target and the eye in the world frame, which the page's script gives the camera:
+    meshcat's orbit controls look at the world origin whatever the camera's parent frames."""
+    lo, hi = framed.min(axis=0), framed.max(axis=0)
     centre = (lo + hi) / 2
-    extent = float(max(np.linalg.norm(hi - lo), 0.5))
+    radius = float(np.linalg.norm(framed - centre, axis=1).max()) + LINK_MARGIN_M
     away = centre - scene.robot.base_pose.translation
     away[2] = 0.0
     away = away / (np.linalg.norm(away) or 1.0)
     side = np.array([-away[1], away[0], 0.0])
-    # From the robot's side and a little behind, above the table: robot and furniture both in view.
+    # From the robot's side and a little behind, about 34 degrees above the horizon.
     direction = 0.75 * side - 0.35 * away + np.array([0.0, 0.0, 0.55])
-    # 0.8 extent away (meshcat's 75 degree field of view, 3:2 page): on the shelf_2, shelf_3 and
-    # waiter pages the furniture fills the view and the gripper path's top loop is barely cut.
-    eye = 0.8 * extent * direction / np.linalg.norm(direction)
+    distance = radius / np.sin(np.radians(CAMERA_FOV_DEG / 2))
+    eye = distance * direction / np.linalg.norm(direction)
     commands.property("Background", "top_color", [1.0, 1.0, 1.0])
     commands.property("Background", "bottom_color", [0.78, 0.82, 0.88])
     commands.property("Axes", "visible", False)
-    commands.transform("Cameras/default", pin.SE3(np.eye(3), centre))
-    # meshcat's camera sits in a y-up frame rotated from the world's z-up one: (x, y, z) -> (x, z, -y).
-    commands.property("Cameras/default/rotated/<object>", "position", [float(eye[0]), float(eye[2]), float(-eye[1])])
+    return {"target": [float(v) for v in centre], "eye": [float(v) for v in centre + eye]}
 
 
 def load_path_scene(path: ManipulationPath, task_path: str | None = None):
@@ -318,11 +321,14 @@ def render_page(path: ManipulationPath, scene, demonstration=None, title: str | 
 
     timeline = path_timeline(path, scene)
     commands = _Commands()
+    framed = []     # what the camera must keep in view
     for piece in scene.furniture:
         category = "robot_base_box" if piece.name == "robot_base_box" else "furniture"
         for shape in piece.shapes:
             if shape.name not in piece.robot_ignored:
-                commands.mesh(f"plan/scene/{_safe(piece.name)}/{_safe(shape.name)}", shape_mesh(shape),
+                mesh = shape_mesh(shape)
+                framed.append(mesh.vertices)
+                commands.mesh(f"plan/scene/{_safe(piece.name)}/{_safe(shape.name)}", mesh,
                               COLORS[category], opacity=0.85 if category == "furniture" else 1.0)
     tracks: dict[str, np.ndarray] = {}
     visuals, robot = _robot_tracks(scene, timeline)
@@ -342,7 +348,8 @@ def render_page(path: ManipulationPath, scene, demonstration=None, title: str | 
         commands.line("plan/gripper_path", gripper, COLORS["gripper_path"])
     if demonstration is not None:
         _demonstration(commands, demonstration, scene)
-    _camera(commands, scene, gripper)
+    framed += [track[:, :3, 3] for track in tracks.values()] + [gripper]
+    camera = _camera(commands, scene, np.vstack(framed))
     animation, keyframes = _animation(tracks, timeline.times)
     commands.send(SetAnimation(animation, play=False, repetitions=1))
     summary = {"duration": timeline.duration, "waypoints": len(timeline.times), "mesh_faces": commands.faces,
@@ -351,7 +358,7 @@ def render_page(path: ManipulationPath, scene, demonstration=None, title: str | 
               "start": float(timeline.times[min(s.first, len(timeline.times) - 1)]),
               "end": float(timeline.times[min(s.last, len(timeline.times) - 1)])} for s in path.steps]
     heading = title or f"{path.task}: {path.robot} pose {path.robot_pose_id}"
-    return _html(heading, commands.packed, timeline.duration, steps), summary
+    return _html(heading, commands.packed, timeline.duration, steps, camera), summary
 
 
 def write_plan_page(path: ManipulationPath | str | Path, out: str | Path, demonstration=None,
@@ -424,6 +431,17 @@ _PAGE = """<!DOCTYPE html>
     viewer.handle_command_bytearray(bytes);
   }});
   viewer.gui.close();
+  // The camera orbits the middle of the plan. Its parent frames (the z-up scene, then meshcat's
+  // "rotated" frame) cancel out, so its own coordinates are three.js's y-up world: (x, y, z) -> (x, z, -y).
+  // The orbit controls' target is in those coordinates too (meshcat leaves it at the origin).
+  (function (camera) {{
+    function yUp(p) {{ return [p[0], p[2], -p[1]]; }}
+    var eye = yUp(camera.eye), target = yUp(camera.target);
+    viewer.camera.position.set(eye[0], eye[1], eye[2]);
+    viewer.controls.target.set(target[0], target[1], target[2]);
+    viewer.controls.update();
+    viewer.set_dirty();
+  }})({camera});
   var animator = viewer.animator;
   // The bar drives the clips' time itself: every action is active (so a seek shows its pose) but
   // the animator's own clock never runs.
@@ -502,10 +520,11 @@ _PAGE = """<!DOCTYPE html>
 """
 
 
-def _html(title: str, packed: list[bytes], duration: float, steps: list[dict]) -> str:
+def _html(title: str, packed: list[bytes], duration: float, steps: list[dict], camera: dict) -> str:
     commands = json.dumps([base64.b64encode(p).decode("ascii") for p in packed], separators=(",", ":"))
     return _PAGE.format(title=html.escape(title), duration=f"{duration:.4f}", viewer_js=_viewer_js(),
-                        commands=commands, steps=json.dumps(steps, separators=(",", ":")))
+                        commands=commands, steps=json.dumps(steps, separators=(",", ":")),
+                        camera=json.dumps(camera, separators=(",", ":")))
 
 
 def write_job_page(path: ManipulationPath | None, directory: str | Path, name: str) -> tuple[Path | None, str]:

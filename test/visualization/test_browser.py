@@ -93,6 +93,16 @@ def test_page_plays_offline_and_shows_the_motion(page_file):
         assert _changed_share(robot_start, robot_mid, robot_box) > 0.05
         view.show("t=end")
         assert _changed_share(robot_start, _rgb(view.screenshot()), robot_box) < 0.001
+        # The camera frames the whole plan: the robot and the held box stay clear of the canvas's
+        # edges (a box is clipped to the canvas), from start to end.
+        canvas = page.evaluate("[document.querySelector('#meshcat-pane canvas').clientWidth, "
+                               "document.querySelector('#meshcat-pane canvas').clientHeight]")
+        page.evaluate("window.planView.setVisible('plan/objects', true)")
+        for t in ("0", str(mid_transfer), "end"):
+            view.show(f"t={t}")
+            for node in ("plan/robot", "plan/objects/cracker_box"):
+                x0, y0, x1, y1 = _box(page, node)
+                assert 0 < x0 and 0 < y0 and x1 < canvas[0] and y1 < canvas[1], (t, node, (x0, y0, x1, y1))
 
         # Play from 0 moves the clock and the slider; pause stops both.
         page.fill("#time", "0")
