@@ -134,6 +134,10 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--check", action="store_true",
                         help="then open it in headless Chromium with the network blocked and print how long "
                              "it took to draw at t=0 and t=end and which requests it tried")
+    parser.add_argument("--screenshot", default=None, metavar="PNG",
+                        help="then draw it in headless Chromium and save that picture (at --at)")
+    parser.add_argument("--at", default="0", metavar="T",
+                        help="time of the --screenshot in seconds, or end (default 0)")
 
 
 def add_synth_arguments(parser: argparse.ArgumentParser) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.visualization.browser import offline_browser
@@ -25,7 +26,18 @@ def run(args: argparse.Namespace) -> int:
         demonstration = contents.demonstration
     info = write_plan_page(args.path_file, args.out, demonstration, title=args.title, task_path=args.task)
     print(describe(info))
+    if args.screenshot:
+        screenshot(info.out, args.screenshot, args.at)
     return check(info.out) if args.check else 0
+
+
+def screenshot(page: str, png: str, at: str = "0") -> None:
+    """The page as headless Chromium draws it at time `at` (seconds or "end"), saved as a PNG."""
+    with offline_browser() as view:
+        view.open(page, f"t={at}")
+        Path(png).parent.mkdir(parents=True, exist_ok=True)
+        Path(png).write_bytes(view.screenshot())
+    print(f"wrote {png} (the page at t={at})")
 
 
 def check(page: str) -> int:
