@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from demo_planner_ros.benchmark.progress import ProgressBar
 from demo_planner_ros.benchmark.records import read_results, split_variant
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, canonical_name, plan, planner_entry
 from demo_planner_ros.visualization.plan_page import write_plan_page
@@ -460,16 +461,20 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
     again. Records hold no path, so the run is repeated with its seed, parameters and time limit and
     at most its recorded iterations: the planner is deterministic given the seed, so it solves again
     at that count or the cell gets no page (said on stdout). HPP cells get none (its paths are not
-    ours to re-create). Returns cell -> file name in out_dir."""
+    ours to re-create). Returns cell -> file name in out_dir. Its progress goes to stderr: a bar on a
+    terminal, a line per page otherwise."""
     out: dict[tuple[str, str, str], str] = {}
-    for cell, runs in group(records, ("task", "robot", "planner")).items():
-        task, robot, planner = cell
+    firsts = []
+    for (_, _, planner), runs in group(records, ("task", "robot", "planner")).items():
         solved = sorted((r for r in runs if r.get("success")),
                         key=lambda r: (r.get("robot_pose_id", 0), r.get("seed", 0)))
-        if planner not in OURS or not solved:
-            continue
-        r = solved[0]
+        if planner in OURS and solved:
+            firsts.append(solved[0])
+    progress = ProgressBar(len(firsts))
+    for r in firsts:
+        task, robot, planner = r["task"], r["robot"], r["planner"]
         label = f"{task} {robot} {planner} pose {r.get('robot_pose_id', 0)} seed {r.get('seed', 0)}"
+        outcome = None
         try:
             outcome = plan(PlanRequest(task, robot=robot, robot_pose_id=int(r.get("robot_pose_id", 0)),
                                        planner=planner, seed=int(r.get("seed", 0)),
@@ -478,13 +483,15 @@ def write_cell_views(records: list[dict[str, Any]], out_dir: Path) -> dict[tuple
                                        config=PlannerConfig().with_overrides(r.get("params"))))
         except ValueError as exc:
             print(f"report: no 3-D page for {label}: {exc}")
-            continue
-        if not outcome.success or outcome.path is None:
+        if outcome is not None and (not outcome.success or outcome.path is None):
             print(f"report: no 3-D page for {label}: planned again it did not solve ({outcome.message})")
-            continue
-        name = _cell_file(task, robot, planner)
-        write_plan_page(outcome.path, out_dir / name, title=label)
-        out[cell] = name
+        elif outcome is not None:
+            name = _cell_file(task, robot, planner)
+            write_plan_page(outcome.path, out_dir / name, title=label)
+            out[(task, robot, planner)] = name
+        progress.update({**r, "success": (task, robot, planner) in out,
+                         "planning_time": outcome.planning_time if outcome is not None else 0.0})
+    progress.finish()
     return out
 
 

@@ -175,5 +175,7 @@ def test_report_html_links_a_page_per_solved_cell(tmp_path, capsys):
     page = tmp_path / "report" / links[0]
     assert "MeshCat" in page.read_text()[:2_000_000]
     assert '<img src="planning_time.png"' in report or "<img" in report
+    # Planning the pages again is the slow part: a line per page off a terminal.
+    assert "[1/1 runs (100%), 1 solved, 0 failed" in capsys.readouterr().err
     assert cli.main(["report", str(tmp_path), "--out", str(tmp_path / "r2"), "--no-views"]) == 0
     assert "href=\"views/" not in (tmp_path / "r2" / "report.html").read_text()
