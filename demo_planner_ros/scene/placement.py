@@ -301,6 +301,24 @@ def no_support_reason(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLi
     return f"nearest support under it is '{best[0]}', {100 * best[1]:+.1f} cm from its lowest face"
 
 
+def unsupported_placements(task, surfaces: dict[str, list], object_types: dict[str, ObjectType]) -> list[str]:
+    """Each of `task`'s placements that does not rest on its support by the benchmark's placement
+    test (a contact face over the support, -0.1 mm < d < 2 mm), as a sentence naming the object, the
+    placement and the nearest face. `surfaces`: support name -> its contact surfaces, in the frame the
+    task's poses of that support are given in (the world's, or the platform's for a robot's tray)."""
+    problems = []
+    for spec in task.objects:
+        obj = object_types[spec.id]
+        for k, pl in enumerate(spec.placements):
+            match = placement_error(obj, pl.pose, {pl.support: surfaces.get(pl.support, [])})
+            if match is None or not match.placed:
+                detail = ("no contact face lies over it" if match is None else
+                          f"nearest: face {match.face_index} at {match.min_height * 1000:.2f}.."
+                          f"{match.max_height * 1000:.2f} mm, the benchmark's band is -0.1..2 mm")
+                problems.append(f"placement {k} of {spec.id} does not rest on its support '{pl.support}' ({detail})")
+    return problems
+
+
 # ------------------------------------------------------------------------------------ rest poses
 def rest_pose_on_surface(obj: ObjectType, face_index: int, surface_polygon_world: np.ndarray,
                          xy: Sequence[float], yaw: float, gap: float = DEFAULT_GAP) -> pin.SE3:

@@ -15,6 +15,7 @@ import pinocchio as pin
 from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateValidityChecker
 from demo_planner_ros.scene.furniture import make_furniture, robot_base_box
 from demo_planner_ros.scene.objects import object_type, usable_handles
+from demo_planner_ros.scene.placement import unsupported_placements
 from demo_planner_ros.scene.robots import Robot, load_robot
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType
@@ -64,6 +65,13 @@ class Scene:
                 self.object_types[spec.id] = object_type(spec.type)
             except ValueError as exc:
                 raise TaskError(f"object {spec.id}: {exc}") from None
+        # Refused at load, as `synth` refuses it: a placement off its support fails every plan later.
+        supports = {piece.name: list(piece.surfaces) for piece in self.furniture}
+        if self.robot.spec.platform_surface is not None:
+            supports[ROBOT_PLATFORM] = [self.robot.spec.platform_surface]
+        problems = unsupported_placements(task, supports, self.object_types)
+        if problems:
+            raise TaskError(f"task {task.name}: " + "; ".join(problems))
         self.stages: list[dict[str, Placement]] = task.stages()
         self._checkers: dict[tuple, StateValidityChecker] = {}
         self._furniture_bodies = [BodyGeometry(p.name, p.shapes, p.robot_ignored) for p in self.furniture]

@@ -383,3 +383,25 @@ def test_snap_refuses_a_face_too_far_from_facing_down():
     tilted = rest * pin.SE3(pin.exp3(np.array([0.6, 0.0, 0.0])), np.zeros(3))  # 34 degrees
     assert snap_to_surface(obj, tilted, [TABLE]) is None
     assert snap_to_surface(obj, tilted, [TABLE], max_angle=0.7) is not None
+
+
+def test_a_task_whose_placement_floats_is_refused_when_its_scene_is_loaded(tmp_path, capsys):
+    """As `synth` refuses it: a placement off its support names the object, the placement and the
+    nearest face, at load, instead of failing every plan later."""
+    import yaml
+
+    from demo_planner_ros import cli
+    from demo_planner_ros.scene.scene import Scene
+    from demo_planner_ros.scene.task import TASKS_DIR, TaskError, load_task
+
+    data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
+    data["name"] = "shelf_1_floating"
+    data.pop("demonstration", None)
+    goal = data["objects"][0]["placements"][-1]
+    goal["pose"]["xyz"][2] += 0.05          # 5 cm above the shelf
+    path = tmp_path / "floating.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(TaskError, match=r"placement 1 of cracker_box does not rest on its support 'shelf'"):
+        Scene(load_task(str(path)), "panda", 0)
+    assert cli.main(["plan", "--task", str(path), "--planner", "keypoint"]) == 2
+    assert "does not rest on its support" in capsys.readouterr().err

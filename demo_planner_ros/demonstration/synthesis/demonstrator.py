@@ -24,7 +24,7 @@ from demo_planner_ros.demonstration.synthesis.platform import (
 from demo_planner_ros.demonstration.synthesis.route import CarryReport, RoutePlanner
 from demo_planner_ros.geometry import se3_of_xyzquat, xyzquat_from_se3
 from demo_planner_ros.scene.objects import object_type
-from demo_planner_ros.scene.placement import placement_error
+from demo_planner_ros.scene.placement import unsupported_placements
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 from demo_planner_ros.scene.types import FurniturePiece
@@ -164,22 +164,14 @@ def synthesize_with_report(task: Task | str, seed: int, params: SynthParams = Sy
 
 
 def _check_placements(task: Task, furniture: Sequence[FurniturePiece], robot: str | None) -> None:
-    """Refuse a task whose placements do not rest on their supports (the benchmark's placement
-    test): the demonstrator only sets objects down where they can stay, and segmentation snaps
-    them back onto the nearest support."""
+    """Refuse a task whose placements do not rest on their supports: the demonstrator only sets
+    objects down where they can stay, and segmentation snaps them back onto the nearest support."""
     surfaces = {p.name: list(p.surfaces) for p in furniture}
     if robot is not None:
         surfaces[ROBOT_PLATFORM] = [robot_spec(robot).platform_surface]  # platform frame, as the poses
-    for spec in task.objects:
-        obj = object_type(spec.type)
-        for k, pl in enumerate(spec.placements):
-            match = placement_error(obj, pl.pose, {pl.support: surfaces.get(pl.support, [])})
-            if match is None or not match.placed:
-                detail = ("no contact face lies over it" if match is None else
-                          f"nearest: face {match.face_index} at {match.min_height * 1000:.2f}.."
-                          f"{match.max_height * 1000:.2f} mm, the benchmark's band is -0.1..2 mm")
-                raise SynthesisError(f"task {task.name}: placement {k} of {spec.id} does not rest on its "
-                                     f"support '{pl.support}' ({detail})")
+    problems = unsupported_placements(task, surfaces, {s.id: object_type(s.type) for s in task.objects})
+    if problems:
+        raise SynthesisError(f"task {task.name}: {problems[0]}")
 
 
 def _copy(demo: Demonstration) -> Demonstration:
