@@ -19,6 +19,7 @@ from geometry_msgs.msg import Pose
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from demo_planner_ros.demonstration.mcap_io import DemoFrameData
+from demo_planner_ros.demonstration.mcap_io.layout import MAX_FRAME_OBJECTS
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE
 
 
@@ -87,6 +88,8 @@ def frame_from_msg(msg: DemoFrame, stamp: float | None = None) -> DemoFrameData:
 
     `stamp` overrides the header stamp (the node uses the arrival time for unstamped frames)."""
     k = len(msg.object_ids)
+    if k > MAX_FRAME_OBJECTS:
+        raise FrameError(f"{k} object ids (at most {MAX_FRAME_OBJECTS} per frame)")
     lengths = {"poses": len(msg.poses), "grasped": len(msg.grasped)}
     if len(msg.confidence):
         lengths["confidence"] = len(msg.confidence)
@@ -219,6 +222,8 @@ def _coerce(value: Any, kind: str, where: str) -> Any:
     if kind in ("string", "wstring") or kind.startswith(("string<", "wstring<")):
         if not isinstance(value, str):
             raise FieldError(f"{where}: expected a string, got {value!r} (quote it)")
+        if "\0" in value:   # a ROS string ends at its first NUL: the receiver would see only the part before it
+            raise FieldError(f"{where}: contains a NUL byte at character {value.index(chr(0))} (ROS strings end there)")
         return value
     raise FieldError(f"{where}: fields of type {kind} cannot be set from YAML here")
 

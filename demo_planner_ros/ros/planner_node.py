@@ -35,7 +35,7 @@ import threading
 import time
 import traceback
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,18 +50,24 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.exceptions import ParameterException
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import MultiThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from demo_planner_ros.cancellation import Cancelled, cancel_scope, phase
 from demo_planner_ros.demonstration.mcap_io import FRAMES_TOPIC, DemoFrameData, frames_to_demonstration
 from demo_planner_ros.input_files import MAX_BAG_BYTES, MAX_TASK_BYTES, InputFileError, check_regular_file
 from demo_planner_ros.planning.api import PLANNERS, PlannerConfig, PlanRequest, plan, planner_entry
+from demo_planner_ros.ros import startup_args
 from demo_planner_ros.ros.conversions import FrameError, check_frame, failed_result, frame_from_msg, outcome_to_result
+from demo_planner_ros.ros.frame_buffer import FrameBuffer
+from demo_planner_ros.ros.goal_liveness import Caller, Callers
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
@@ -73,13 +79,9 @@ NODE_NAME = "planner_node"
 STATUS_PERIOD_S = 1.0
 FEEDBACK_PERIOD_S = 0.25      # action feedback, and how often a goal's client is looked for
 WARN_THROTTLE_S = 2.0
-# A goal's client subscribes to feedback before it sends the goal; its subscription is on the node's
-# graph within milliseconds on loopback. A goal with no feedback subscriber after this long has none.
-CLIENT_DISCOVERY_S = 2.0
 CANCEL_WAIT_S = 2.0           # ~/cancel waits this long for the running job to stop before it answers
 MAX_QUEUE_THREADS = 16        # executor threads for wait=true callers are capped at this (+ 4)
 MAX_FIELD_CHARS = 4096        # string fields of a request (paths are at most PATH_MAX = 4096 bytes)
-REFUSAL_REASONS_KEPT = 5      # distinct frame-refusal reasons quoted when a request fails for them
 TRAJECTORY_JOINTS = ("all", "arm")
 PLANNER_SETTINGS = ("translation_noise", "rotation_noise")   # node parameters that set the PlannerConfig
 
@@ -227,12 +229,11 @@ def _drop_finger_joints(trajectory: JointTrajectory, robot: str) -> None:
 
 @dataclass
 class _Goal:
-    """An action goal being planned: its job and the feedback subscriptions its client may own."""
+    """An action goal being planned: its job and who its client is (goal_liveness)."""
 
     handle: Any
     job: PlanJob
-    clients: set = field(default_factory=set)   # feedback subscription gids seen when it began
-    began: float = field(default_factory=time.monotonic)
+    client: Caller
     cancel_accepted: bool = False     # its client asked to cancel it (not ~/cancel, not a client gone)
 
 
@@ -240,8 +241,9 @@ class PlannerNode(Node):
     """See the module docstring. Raises StartupError when parameters or the task are unusable, or
     when another node of the same name is running."""
 
-    def __init__(self, node_name: str = NODE_NAME, **node_kwargs: Any):
+    def __init__(self, node_name: str = NODE_NAME, argv: list[str] | None = None, **node_kwargs: Any):
         self._created = time.monotonic()
+        self._argv = argv or []     # the process's arguments: every -p in them must reach the node
         super().__init__(node_name, **node_kwargs)
         try:
             self._setup()
@@ -282,9 +284,7 @@ class PlannerNode(Node):
         self._scenes: dict[tuple, Scene] = {(str(self.task.source), self.robot_name, cfg.robot_pose_id): self.scene}
 
         self._lock = threading.Lock()
-        self._frames: deque = deque(maxlen=cfg.max_buffered_frames)   # (frame, arrival time) pairs
-        self.frame_counts = {"received": 0, "rejected": 0, "dropped": 0}
-        self._refusals: Counter = Counter()     # reason -> frames refused for it since the last clear
+        self.frames = FrameBuffer(cfg.max_buffered_frames)
         self._waiters = 0
         self.executor_threads = min(cfg.queue_size, MAX_QUEUE_THREADS) + 4
         self._max_waiters = self.executor_threads - 3   # keep threads for frames, status and cancel
@@ -302,9 +302,10 @@ class PlannerNode(Node):
         self._scene_markers_pub = self.create_publisher(MarkerArray, "~/scene_markers", LATCHED_QOS)
         self._path_markers_pub = self.create_publisher(MarkerArray, "~/path_markers", LATCHED_QOS)
         self.create_subscription(DemoFrame, cfg.demonstration_topic, self._on_frame, FRAME_QOS,
-                                 callback_group=frames_group)
+                                 callback_group=frames_group,
+                                 event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_frames_lost))
         self._refuse_duplicate_name(cfg.name_check_time)    # before any service exists
-        # The request history holds the queue, the waiting callers and a burst of REQUEST_BURST more.
+        # Every request is kept until taken (KEEP_ALL, qos.service_qos) and answered at once.
         requests = service_qos(REQUEST_BURST + cfg.queue_size + self._max_waiters)
         self.create_service(PlanFromDemonstration, "~/plan", self._on_plan, qos_profile=requests,
                             callback_group=plan_group)
@@ -315,6 +316,11 @@ class PlannerNode(Node):
                                     goal_service_qos_profile=requests, result_service_qos_profile=requests,
                                     cancel_service_qos_profile=requests, callback_group=plan_group)
         self._feedback_topic = self.resolve_topic_name("~/plan_demonstration") + "/_action/feedback"
+        self._goal_clients = Callers(self._feedback_clients)
+        plan_requests = "rq" + self.resolve_service_name("~/plan") + "Request"    # the DDS topic of its requests
+        self._plan_callers = Callers(lambda: {bytes(i.endpoint_gid) for i in
+                                              self.get_publishers_info_by_topic(plan_requests, no_mangle=True)},
+                                     unseen_is_gone=False)
         self.create_timer(STATUS_PERIOD_S, self.publish_status, callback_group=status_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._scene_markers_pub.publish(scene_markers(self.scene, cfg.frame_id, self.get_clock().now().to_msg()))
@@ -332,7 +338,15 @@ class PlannerNode(Node):
                 values[name] = self.declare_parameter(name, spec.default, _descriptor(name, spec)).value
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
+        try:
+            startup_args.check_applied(self._argv, list(PARAMETERS) + ["view_dir"], self._parameter_overrides)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
+        try:
+            self.resolve_topic_name(values["demonstration_topic"])
+        except (NameValidationException, _rclpy.RCLError) as exc:
+            problems.append(f"demonstration_topic: {' '.join(str(exc).split())}")
         if not values["frame_id"]:
             problems.append("frame_id must not be empty")
         if values["planner"] in PLANNERS and (why := _unavailable(values["planner"])):
@@ -352,65 +366,72 @@ class PlannerNode(Node):
         return self.get_parameter(name).value
 
     # ------------------------------------------------------------------------------ frames
-    def _on_frame(self, msg: DemoFrame) -> None:
-        counts = self.frame_counts
+    @property
+    def frame_counts(self) -> Counter:
+        """Frames since start: received, rejected, dropped (buffer full), lost (DDS), stale (before a clear)."""
+        return self.frames.totals
+
+    def _on_frame(self, msg: DemoFrame, info: Any) -> None:
         arrival = self.get_clock().now().nanoseconds * 1e-9
+        written = info.get("source_timestamp") if isinstance(info, dict) else None
         try:
             frame = frame_from_msg(msg)     # a stamp of 0 is a stamp (the bundled bags start at t = 0)
             check_frame(frame, self._known_ids, self.config.frame_id)
         except FrameError as exc:
-            with self._lock:
-                counts["received"] += 1
-                counts["rejected"] += 1
-                rejected = counts["rejected"]
-                reason = str(exc)
-                if reason in self._refusals or len(self._refusals) < REFUSAL_REASONS_KEPT:
-                    self._refusals[reason] += 1
-                else:
-                    self._refusals["(other reasons)"] += 1
+            rejected = self.frames.refuse(str(exc), written)
             self.get_logger().warning(f"demonstration frame refused ({rejected} so far): {exc}",
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
-        with self._lock:
-            counts["received"] += 1
-            full = len(self._frames) == self._frames.maxlen
-            if full:
-                counts["dropped"] += 1
-            self._frames.append((frame, arrival))
-            dropped = counts["dropped"]
-        if full:
+        _, dropped_oldest = self.frames.add(frame, arrival, written)
+        if dropped_oldest:
             self.get_logger().warning(
-                f"demonstration buffer full ({self._frames.maxlen} frames): dropping the oldest "
-                f"({dropped} so far; call ~/clear_demonstration between demonstrations)",
+                f"demonstration buffer full ({self.frames.max_frames} frames): dropping the oldest "
+                f"({self.frame_counts['dropped']} so far; call ~/clear_demonstration between demonstrations)",
                 throttle_duration_sec=WARN_THROTTLE_S)
 
+    def _on_frames_lost(self, event: Any) -> None:
+        self.frames.lost(int(event.total_count_change))
+        self.get_logger().warning(
+            f"{event.total_count} demonstration frame(s) lost before the node could take them (a flood past "
+            "the reader's history, or frames too large to arrive); topic plans are refused until "
+            "~/clear_demonstration", throttle_duration_sec=WARN_THROTTLE_S)
+
     def buffered_frames(self) -> int:
-        with self._lock:
-            return len(self._frames)
+        return len(self.frames)
 
     def _on_clear(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
-            n = len(self._frames)
-            refused = sum(self._refusals.values())
-            self._frames.clear()
-            self._refusals.clear()
+        n, since = self.frames.clear()
         response.success = True
-        response.message = f"cleared {n} demonstration frame(s)" + (f" and {refused} refusal(s)" if refused else "")
+        response.message = f"cleared {n} demonstration frame(s)" + \
+            (f" and {since.refused} refusal(s)" if since.refused else "")
+        others = [f"{k} {what}" for k, what in ((since.dropped, "dropped (buffer full)"),
+                                                  (since.lost, "lost before the node took them"),
+                                                  (since.stale, "stale (written before the previous clear)")) if k]
+        if others:
+            response.message += f"; since the previous clear: {', '.join(others)}"
         self.get_logger().info(response.message)
         return response
 
     def _topic_frames(self, job: PlanJob, topic: str) -> None:
         """Put the buffered frames into the job, or refuse it when frames were refused since the clear."""
-        with self._lock:
-            pairs = list(self._frames)
-            refusals = dict(self._refusals)
-        if refusals:
-            total = sum(refusals.values())
-            reasons = "; ".join(f"{n} x {why}" for why, n in refusals.items())
+        pairs, since = self.frames.snapshot()
+        if since.refused:
+            reasons = "; ".join(f"{n} x {why}" for why, n in since.refusals.items())
             raise RequestError(
-                f"demonstration: {total} frame(s) on {topic} were refused since the last "
+                f"demonstration: {since.refused} frame(s) on {topic} were refused since the last "
                 f"~/clear_demonstration ({reasons}); fix the publisher and call ~/clear_demonstration, "
                 "or give demonstration: <bag path>")
+        if since.lost:
+            raise RequestError(
+                f"demonstration: {since.lost} frame(s) on {topic} were lost before the node could take them "
+                f"since the last ~/clear_demonstration ({len(pairs)} kept): a flood past the reader's history, or "
+                "frames too large to arrive; call ~/clear_demonstration and publish slower (bag_play --rate), "
+                "or give demonstration: <bag path>")
+        if since.dropped:
+            job.warnings.append(f"{since.dropped} oldest frame(s) were dropped since the last clear: the buffer "
+                                f"holds {self.frames.max_frames} (max_buffered_frames)")
+        if since.stale:
+            job.warnings.append(f"{since.stale} frame(s) written before the last ~/clear_demonstration were left out")
         if not pairs:
             return
         frames = [f for f, _ in pairs]
@@ -550,10 +571,18 @@ class PlannerNode(Node):
         response.message = self._accepted_message(job, position)
         self.get_logger().info(response.message)
         if job.wait:
-            self._wait_done(job)
+            caller = self._plan_callers.on_goal()
+            self._wait_done(job, lambda: self._caller_tick(job, caller))
             response.result = self._result_of(job)
             self._record_response(job)
         return response
+
+    def _caller_tick(self, job: PlanJob, caller: Caller) -> None:
+        """Cancel the job of a wait=true caller that is gone (no one would get its answer)."""
+        if not job.cancel.cancelled and self._plan_callers.gone(caller):
+            self.get_logger().warning(f"job {job.id}: the wait=true caller is gone; cancelling")
+            job.warnings.append("the caller is gone")
+            self.jobs.cancel(job, "cancelled before it started: the caller is gone")
 
     def _result_of(self, job: PlanJob) -> PlanResult:
         return job.result or failed_result(job.id, job.planner, "the node shut down before the job finished",
@@ -617,7 +646,7 @@ class PlannerNode(Node):
         message = self._accepted_message(job, position)
         self.get_logger().info(f"goal: {message}")
         key = bytes(goal_handle.goal_id.uuid)
-        goal = _Goal(goal_handle, job, self._feedback_clients())
+        goal = _Goal(goal_handle, job, self._goal_clients.on_goal())
         self._goals[key] = goal
         if goal_handle.is_cancel_requested:    # cancelled before its job existed
             self.jobs.cancel(job)
@@ -642,14 +671,7 @@ class PlannerNode(Node):
     def _goal_tick(self, goal: _Goal) -> None:
         """Feedback, and the cancel of a goal whose client left the graph."""
         job = goal.job
-        present = self._feedback_clients()
-        if not goal.clients:
-            goal.clients = present       # the client's subscription had not been discovered yet
-        if goal.clients:
-            gone = not goal.clients & present   # every feedback subscriber of the goal's start has left
-        else:
-            gone = time.monotonic() - goal.began > CLIENT_DISCOVERY_S   # none ever seen
-        if gone and not job.cancel.cancelled:
+        if not job.cancel.cancelled and self._goal_clients.gone(goal.client):
             self.get_logger().warning(f"job {job.id}: the action client is gone; cancelling")
             job.warnings.append("the action client is gone")
             self.jobs.cancel(job, "cancelled before it started: the action client is gone")
@@ -666,13 +688,17 @@ class PlannerNode(Node):
         demonstration = job.demonstration
         try:
             if job.frames is not None:
-                demonstration = frames_to_demonstration(
-                    job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
+                with cancel_scope(job.cancel):
+                    phase("reading the demonstration")
+                    demonstration = frames_to_demonstration(
+                        job.frames, metadata={"source": self.config.demonstration_topic}, warnings=job.warnings)
             job.outcome = plan(PlanRequest(
                 job.task, robot=job.robot, robot_pose_id=job.robot_pose_id, demonstration=demonstration,
                 planner=job.planner, seed=job.seed, max_planning_time=job.max_planning_time,
                 max_iterations=job.max_iterations, config=PlannerConfig().with_overrides(job.params),
                 progress=lambda p: setattr(job, "progress", p), cancel=job.cancel))
+        except Cancelled:
+            job.error = "cancelled"
         except ValueError as exc:   # bad bag, demonstration, task...: the request's fault
             job.error = str(exc)
         except Exception as exc:  # noqa: BLE001 -- a bug must fail the job, not the node
@@ -689,8 +715,9 @@ class PlannerNode(Node):
             warnings = list(outcome.warnings) + job.warnings
             if job.cancel.cancelled and not outcome.success:
                 result.message = "cancelled"
-                if "the action client is gone" in job.warnings:
-                    result.message += ": the action client is gone"
+                for gone in ("the action client is gone", "the caller is gone"):
+                    if gone in job.warnings:
+                        result.message += f": {gone}"
             elif warnings:
                 result.message += "; warnings: " + "; ".join(warnings)
             if self._tunable("trajectory_joints") == "arm":
@@ -743,6 +770,7 @@ class PlannerNode(Node):
         progress = shown.progress if shown is not None else None
         with self._lock:
             values = {"state": "planning" if job is not None else "idle",
+                      "phase": job.cancel.phase if job is not None else "",
                       "job_id": str(shown.id) if shown else "",
                       "planner": shown.planner if shown else "",
                       "task": Path(shown.task).stem if shown else "",
@@ -751,9 +779,11 @@ class PlannerNode(Node):
                       "nodes": str(progress.nodes if progress else 0),
                       "elapsed": f"{shown.elapsed():.2f}" if shown else "0.00",
                       "queued": str(len(self.jobs.pending())),
-                      "buffered_frames": str(len(self._frames)),
+                      "buffered_frames": str(len(self.frames)),
                       "rejected_frames": str(self.frame_counts["rejected"]),
                       "dropped_frames": str(self.frame_counts["dropped"]),
+                      "lost_frames": str(self.frame_counts["lost"]),
+                      "stale_frames": str(self.frame_counts["stale"]),
                       "last_result": "" if last is None or last.result is None else
                       ("success" if last.result.success else last.result.message)}
         return values
@@ -801,7 +831,13 @@ Parameters:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
-    extra = rclpy.utilities.remove_ros_args(argv)[1:]
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    try:
+        startup_args.check_before_init(argv)
+        extra = rclpy.utilities.remove_ros_args(argv)[1:]
+    except (ValueError, _rclpy.RCLError) as exc:   # rcl's "Failed to parse ROS arguments" is an RCLError
+        print(f"planner_node: cannot start: {exc}", file=sys.stderr)
+        return 2
     if extra:
         print(USAGE, file=sys.stderr if extra not in (["-h"], ["--help"]) else sys.stdout)
         return 0 if extra in (["-h"], ["--help"]) else 2
@@ -810,10 +846,9 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    logger = rclpy.logging.get_logger(NODE_NAME)
     try:
         try:
-            node = PlannerNode()
+            node = PlannerNode(argv=argv)
         except StartupError as exc:
             logger.fatal(f"cannot start: {exc}")
             return 2

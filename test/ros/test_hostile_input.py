@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -199,6 +200,60 @@ def test_a_frame_flood_is_bounded_and_the_node_keeps_serving(ros_domain) -> None
         under.close()
 
 
+def test_frames_published_before_a_clear_never_reach_a_later_plan(served: Served) -> None:
+    """The clear race: 960 frames published, ~/clear_demonstration called at once. Frames still in
+    the reader's queue when the clear is answered are taken after it (they were 946-953 of 960 and the
+    next plan's demonstration, 2026-12-24): they must be stale, not buffered."""
+    publisher = served.client.node.create_publisher(DemoFrame, served.topic, 1000)     # reliable
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
+    frames = _bag_frames()
+    before = dict(served.node.frame_counts)
+    for k in range(960):
+        publisher.publish(frames[k % len(frames)])
+    cleared = served.client.clear_demonstration()
+    assert cleared.success
+    counts = served.node.frame_counts
+
+    def accounted() -> int:     # frames taken or reported lost since the burst began
+        return counts["received"] + counts["lost"] - before.get("received", 0) - before.get("lost", 0)
+    assert served.client.spin_until(lambda: accounted() >= 960, TIMEOUT_S), dict(counts)
+    stale = counts["stale"] - before.get("stale", 0)
+    print(f"\nclear race: {cleared.message!r}; then {stale} stale frames taken, "
+          f"{served.node.buffered_frames()} buffered")
+    assert served.node.buffered_frames() == 0
+    response = served.client.plan(wait=True, timeout=30)
+    assert response.accepted and response.result.demonstration == f"the task's bag {SHELF_BAG}", response.message
+    if stale:
+        assert f"{stale} frame(s) written before the last ~/clear_demonstration were left out" in \
+            response.result.message
+
+
+def test_frames_that_cannot_be_taken_are_counted_and_refuse_a_topic_plan(served: Served) -> None:
+    """Frames of 20 001 ids (1.5 MB) and a flood past the reader's history: each is refused with the
+    bound or reported lost, and a topic plan is refused instead of the task's bag standing in."""
+    publisher = served.client.node.create_publisher(DemoFrame, served.topic, qos_profile_sensor_data)
+    assert served.client.wait_for_reader(publisher, TIMEOUT_S)
+    wide = DemoFrame(object_ids=[f"o{i}" for i in range(20001)], poses=[Pose()] * 20001, grasped=[False] * 20001)
+    counts = served.node.frame_counts
+    before = counts["rejected"] + counts["lost"]
+    for _ in range(3):
+        publisher.publish(wide)
+    frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
+    for _ in range(20000):       # the flood: Fast DDS's KEEP_ALL reader holds about 5 000
+        publisher.publish(frame)
+    assert served.client.spin_until(lambda: counts["lost"] > 0 and counts["rejected"] + counts["lost"] >= before + 3,
+                                    TIMEOUT_S), dict(counts)
+    status = served.client.spin_until(lambda: served.client.statuses and
+                                      int(served.client.statuses[-1].get("lost_frames", 0)) > 0, 5.0)
+    assert status, served.client.statuses[-1:]
+    response = served.client.plan(wait=True, timeout=10)
+    assert not response.accepted, response.message
+    assert "were lost before the node could take them" in response.message or \
+        "20001 object ids (at most 1000 per frame)" in response.message, response.message
+    cleared = served.client.clear_demonstration()
+    assert "lost before the node took them" in cleared.message, cleared.message
+
+
 # --------------------------------------------------------------------------------------------
 # Demonstrations: never substituted
 
@@ -215,7 +270,7 @@ def test_best_effort_frames_are_planned_from_and_named(served: Served) -> None:
         publisher.publish(msg)
         time.sleep(0.001)
     assert served.client.spin_until(lambda: served.node.buffered_frames() == len(frames), TIMEOUT_S), \
-        (served.node.frame_counts, len(frames), dict(served.node._refusals))
+        (served.node.frame_counts, len(frames), dict(served.node.frames.since.refusals))
     # The bag's first frame is stamped 0: it stays first (it used to take the arrival time and sort last).
     job = served.node.make_job(PlanFromDemonstration.Request())
     assert job.frames[0].stamp == 0.0 and not job.warnings
@@ -333,6 +388,68 @@ def test_a_goal_whose_client_is_gone_is_cancelled(served: Served, blocked_task: 
     result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
     assert result is not None, "the goal went on after its client left"
     assert result.message == "cancelled: the action client is gone"
+    assert served.serves()
+
+
+def test_a_goal_whose_client_process_leaves_is_cancelled_while_another_client_stays(
+        served: Served, blocked_task: str) -> None:
+    """Per goal, not per node: the goal of a client process that stops is cancelled although this
+    process's action client (a feedback subscriber since before that goal) is still there. (SIGINT:
+    the process leaves the graph at once; a SIGKILLed one leaves when its DDS lease ends, 18 s here,
+    which tools/hostile_node.py measures.)"""
+    staying = served.action_client()
+    code = f"""
+import rclpy
+from rclpy.action import ActionClient
+from demo_planner_msgs.action import PlanDemonstration
+rclpy.init(); n = rclpy.create_node('leaver')
+c = ActionClient(n, PlanDemonstration, '/{served.name}/plan_demonstration'); c.wait_for_server(10)
+f = c.send_goal_async(PlanDemonstration.Goal(task='{blocked_task}', max_planning_time=30.0))
+rclpy.spin_until_future_complete(n, f, timeout_sec=10); print('sent', flush=True)
+rclpy.spin(n)
+"""
+    leaver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=dict(os.environ))
+    try:
+        assert leaver.stdout.readline().strip() == "sent"
+        assert served.client.spin_until(lambda: served.node.jobs.current is not None
+                                        and served.node.jobs.current.progress is not None, 10.0)
+        job_id = served.node.jobs.current.id
+        leaver.send_signal(signal.SIGINT)
+        leaver.wait(10)
+        result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
+        assert result is not None, "the goal went on after its client process left"
+        assert result.message == "cancelled: the action client is gone"
+    finally:
+        if leaver.poll() is None:
+            leaver.kill()
+        staying.destroy()
+    assert served.serves()
+
+
+def test_the_job_of_a_wait_true_caller_that_leaves_is_cancelled(served: Served, blocked_task: str) -> None:
+    code = f"""
+import rclpy
+from demo_planner_ros.ros.plan_client import PlanClient
+rclpy.init(); c = PlanClient('/{served.name}/plan', node_name='waiter', action=False); c.wait_for_service(10)
+f = c.plan_async(task='{blocked_task}', max_planning_time=30.0, wait=True); print('sent', flush=True)
+c.spin_until(f.done, 60)
+"""
+    caller = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=dict(os.environ))
+    try:
+        assert caller.stdout.readline().strip() == "sent"
+        assert served.client.spin_until(lambda: served.node.jobs.current is not None
+                                        and served.node.jobs.current.progress is not None, 10.0)
+        job_id = served.node.jobs.current.id
+        caller.send_signal(signal.SIGINT)
+        caller.wait(10)
+        result = served.client.result_of(job_id, 10.0)       # the job plans for 30 s if it goes on
+        assert result is not None, "the job went on after its wait=true caller left"
+        assert result.message == "cancelled: the caller is gone"
+    finally:
+        if caller.poll() is None:
+            caller.kill()
     assert served.serves()
 
 
