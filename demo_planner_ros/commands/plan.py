@@ -7,6 +7,7 @@ import json
 import signal
 from pathlib import Path
 
+from demo_planner_ros.commands.plan_progress import PlanProgressLine
 from demo_planner_ros.commands.view import describe
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
 from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, parse_overrides, plan
@@ -41,10 +42,11 @@ def run(args: argparse.Namespace) -> int:
     cancel = CancelToken()
     previous = signal.signal(signal.SIGINT, lambda *_: cancel.cancel())
     try:
-        outcome = plan(PlanRequest(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
-                                   demonstration=args.demonstration, planner=args.planner, seed=args.seed,
-                                   max_planning_time=args.max_time, max_iterations=args.max_iterations,
-                                   config=config, cancel=cancel))
+        with PlanProgressLine(cancel) as shown:
+            outcome = plan(PlanRequest(args.task, robot=args.robot, robot_pose_id=args.robot_pose,
+                                       demonstration=args.demonstration, planner=args.planner, seed=args.seed,
+                                       max_planning_time=args.max_time, max_iterations=args.max_iterations,
+                                       config=config, cancel=cancel, progress=shown.on_search))
     finally:
         signal.signal(signal.SIGINT, previous)
     if args.save_path and outcome.path is not None:

@@ -336,7 +336,10 @@ class MultiTreeRRT:
 
     def solve(self, termination: Termination,
               progress: Callable[[SearchProgress], None] | None = None,
-              progress_period: float = 1.0) -> SearchResult:
+              progress_period: float = 0.1) -> SearchResult:
+        """Grow the forest until start and goal share a tree or `termination` says stop. `progress`
+        gets the counts every `progress_period` seconds and once at the end: the node's feedback
+        (every 0.25 s) and the CLI's progress line read the latest."""
         invalid = self.check_start_goal()
         if invalid is not None:
             return SearchResult(False, invalid, 0, 0, 0, termination.elapsed())
@@ -358,6 +361,8 @@ class MultiTreeRRT:
                 progress(SearchProgress(iterations, self.forest.num_trees, self.forest.num_nodes,
                                         termination.elapsed()))
         elapsed = termination.elapsed()
+        if progress is not None:
+            progress(SearchProgress(iterations, self.forest.num_trees, self.forest.num_nodes, elapsed))
         if stop is not None:
             return SearchResult(False, stop, iterations, self.forest.num_trees, self.forest.num_nodes, elapsed)
         return SearchResult(True, "solved", iterations, self.forest.num_trees, self.forest.num_nodes, elapsed,
