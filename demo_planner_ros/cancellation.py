@@ -1,7 +1,7 @@
 """Cancelling one piece of work from another thread, in whatever phase it is (ROS-free).
 
 A `CancelToken` is shared by the requester (node, CLI signal handler) and the worker. The search
-reads it through `Termination`; every other phase (reading the bag, segmentation, post-processing,
+reads it through `Termination`; every other phase (reading the bag, segmentation, shortcut, timing,
 validation) calls `checkpoint()` in its loops, which raises `Cancelled` once the token of the
 current thread's `cancel_scope` is cancelled. The scope is per thread, so the phases need no token
 argument threaded through them, and code run outside any scope (tests, tools) is never cancelled.
@@ -16,7 +16,8 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-PHASES = ("reading the demonstration", "segmentation", "reachability", "search", "post-processing",
+# The phases of a plan, in order; action feedback and ~/status name the running one ("queued" before).
+PHASES = ("reading the demonstration", "segmentation", "reachability", "search", "shortcut", "timing",
           "validation")
 
 

@@ -472,7 +472,7 @@ def main() -> int:
                 client.spin_until(sent.done, 10.0)
                 handle = sent.result()
                 if until_planning:
-                    client.spin_until(lambda fb=feedback: fb and fb[-1].state == "planning" and fb[-1].iterations > 0,
+                    client.spin_until(lambda fb=feedback: fb and fb[-1].state == "search" and fb[-1].iterations > 0,
                                       10.0)
                 handles.append((handle, handle.get_result_async()))
             client.spin_until(lambda: False, 0.3)

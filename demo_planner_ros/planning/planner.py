@@ -78,7 +78,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
             # check `validate` applies. It is made after the shortcut, which checked its own segments
             # and leaves 21-28 % of the search's motion (shelf_2/shelf_3, Panda/UR5/iiwa, seed 1).
             # Search edges that fail it are dropped and the search goes on.
-            phase("post-processing")
+            phase("shortcut")
             short = shortcut(result.waypoints, graph, rng, config.shortcut.attempts, fine)
             if fine.path_valid(short):
                 break
@@ -93,6 +93,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     outcome.planning_time = termination.elapsed()
     validation_s = 0.0
     if result is not None and result.solved:
+        phase("timing")
         _finish(outcome, graph, result.waypoints, short, config)
         phase("validation")
         started = termination.elapsed()

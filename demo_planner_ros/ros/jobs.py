@@ -49,6 +49,14 @@ class PlanJob:
     error: str | None = None           # why there is no outcome
     result: Any = None                 # whatever finish() made of it (the PlanResult message)
 
+    @property
+    def phase(self) -> str:
+        """What the job is doing now: queued, the plan's phase (cancellation.PHASES; loading before
+        the first, while the task and scene load), or done."""
+        if self.state != PLANNING:
+            return self.state
+        return self.cancel.phase or "loading"
+
     def elapsed(self) -> float:
         if self.started is None:
             return 0.0

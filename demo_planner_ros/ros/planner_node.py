@@ -141,6 +141,9 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "trajectory_joints": ParameterSpec("all", _P.PARAMETER_STRING, False,
                                        "Joints of the trajectories sent (~/trajectory and results): all = arm "
                                        "and fingers, arm = without the finger joints, for an arm controller."),
+    "view_dir": ParameterSpec("", _P.PARAMETER_STRING, True,
+                              "Folder for one self-contained 3-D HTML page per solved job (job_<id>.html); "
+                              "empty = none."),
 }
 
 
@@ -167,6 +170,7 @@ class NodeConfig:
     queue_size: int
     name_check_time: float
     trajectory_joints: str
+    view_dir: str
 
 
 def _descriptor(name: str, spec: ParameterSpec) -> ParameterDescriptor:
@@ -280,10 +284,7 @@ class PlannerNode(Node):
 
     def _setup(self) -> None:
         self.config = self._declare_parameters()
-        self._view_dir = self.declare_parameter("view_dir", "", ParameterDescriptor(
-            name="view_dir", type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="Folder for one self-contained 3-D HTML page per solved job (job_<id>.html); "
-                        "empty = none.")).value
+        self._view_dir = self.config.view_dir
         cfg = self.config
         try:
             self.task: Task = load_task(cfg.task)
@@ -354,7 +355,7 @@ class PlannerNode(Node):
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
         try:
-            startup_args.check_applied(self._argv, list(PARAMETERS) + ["view_dir"], self._parameter_overrides)
+            startup_args.check_applied(self._argv, list(PARAMETERS), self._parameter_overrides)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
@@ -427,8 +428,9 @@ class PlannerNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _topic_frames(self, job: PlanJob, topic: str) -> None:
-        """Put the buffered frames into the job, or refuse it when frames were refused since the clear."""
+    def _topic_frames(self, job: PlanJob, topic: str, task: Task) -> None:
+        """Put the buffered frames into the job, or refuse it when frames were refused since the clear
+        or when they do not show the requested task's objects (another task's demonstration)."""
         pairs, since = self.frames.snapshot()
         if since.refused:
             reasons = "; ".join(f"{n} x {why}" for why, n in since.refusals.items())
@@ -450,6 +452,12 @@ class PlannerNode(Node):
         if not pairs:
             return
         frames = [f for f, _ in pairs]
+        shown = set().union(*(f.object_ids for f in frames)) - {ROBOT_PLATFORM}
+        if missing := [oid for oid in task.object_ids if oid not in shown]:
+            raise RequestError(
+                f"demonstration: the {len(frames)} frame(s) buffered from {topic} show {', '.join(sorted(shown))}, "
+                f"not task {task.name}'s {', '.join(missing)} (a demonstration of another task?): call "
+                "~/clear_demonstration to drop them, or give demonstration: <bag path> in the request")
         stamps = np.array([f.stamp for f in frames])
         if len(frames) > 1 and np.all(stamps == stamps[0]):
             # One stamp for every frame: the publisher does not stamp; the arrival order is all there is.
@@ -524,7 +532,7 @@ class PlannerNode(Node):
             job.demonstration, job.source = str(path), f"bag {path}"
             return job
         topic = self.resolve_topic_name(cfg.demonstration_topic)
-        self._topic_frames(job, topic)
+        self._topic_frames(job, topic, task)
         if job.frames is not None:
             return job
         if task.demonstration is not None and Path(task.demonstration).exists():
@@ -667,6 +675,7 @@ class PlannerNode(Node):
         self._goals[key] = goal
         if goal_handle.is_cancel_requested:    # cancelled before its job existed
             self.jobs.cancel(job)
+        self._send_feedback(goal)      # at once: a plan shorter than the feedback period gets one too
         try:
             self._wait_done(job, lambda: self._goal_tick(goal))
         finally:
@@ -692,12 +701,14 @@ class PlannerNode(Node):
             self.get_logger().warning(f"job {job.id}: the action client is gone; cancelling")
             job.warnings.append("the action client is gone")
             self.jobs.cancel(job, "cancelled before it started: the action client is gone")
-        progress = job.progress
-        feedback = PlanDemonstration.Feedback(
-            job_id=job.id, state=job.state, queue_position=self.jobs.position(job),
+        self._send_feedback(goal)
+
+    def _send_feedback(self, goal: _Goal) -> None:
+        job, progress = goal.job, goal.job.progress
+        goal.handle.publish_feedback(PlanDemonstration.Feedback(
+            job_id=job.id, state=job.phase, queue_position=self.jobs.position(job),
             iterations=progress.iterations if progress else 0, trees=progress.trees if progress else 0,
-            nodes=progress.nodes if progress else 0, elapsed=job.elapsed())
-        goal.handle.publish_feedback(feedback)
+            nodes=progress.nodes if progress else 0, elapsed=job.elapsed()))
 
     # ------------------------------------------------------------------------------ worker side
     def _run_job(self, job: PlanJob) -> None:
@@ -787,7 +798,7 @@ class PlannerNode(Node):
         progress = shown.progress if shown is not None else None
         with self._lock:
             values = {"state": "planning" if job is not None else "idle",
-                      "phase": job.cancel.phase if job is not None else "",
+                      "phase": job.phase if job is not None else "",
                       "job_id": str(shown.id) if shown else "",
                       "planner": shown.planner if shown else "",
                       "task": Path(shown.task).stem if shown else "",

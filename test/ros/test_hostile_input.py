@@ -340,10 +340,10 @@ def test_action_feedback_and_cancel_per_goal(served: Served, blocked_task: str) 
 
         def planning() -> bool:
             states = sorted(f[-1].state for f in feedback.values())
-            return states == ["planning", "queued"] and max(f[-1].iterations for f in feedback.values()) > 0
+            return states == ["queued", "search"] and max(f[-1].iterations for f in feedback.values()) > 0
         assert spin.spin_until(planning, 8.0), feedback
         # The goals' jobs start in the order their execute callbacks run, not always the order sent.
-        handles.sort(key=lambda h: feedback[bytes(h.goal_id.uuid)][-1].state != "planning")
+        handles.sort(key=lambda h: feedback[bytes(h.goal_id.uuid)][-1].state == "queued")
         running, queued = (feedback[bytes(h.goal_id.uuid)][-1] for h in handles)
         assert running.elapsed > 0 and running.trees > 0 and running.queue_position == 0
         assert queued.queue_position == 1 and queued.job_id != running.job_id

@@ -59,7 +59,7 @@ def test_action_mode_feedback_and_ctrl_c_cancels_the_goal(served) -> None:
             if not line:
                 break
             lines.append(line)
-            if line.startswith("feedback:") and " planning" in line:
+            if line.startswith("feedback:") and " search:" in line:
                 break
         assert any(line.startswith("feedback: job ") for line in lines), "".join(lines)
         job = int(lines[-1].split("job ", 1)[1].split()[0])

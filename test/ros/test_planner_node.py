@@ -401,6 +401,14 @@ def test_bag_play_frames_are_what_the_planner_uses(planner: NodeUnderTest, tmp_p
         assert not result.success and len(result.trajectory.points) == 0
         assert "goal placement of object cracker_box (stage 1): 100.0 mm" in result.message, result.message
 
+    # A request for another task while these frames are buffered: refused, saying what to do next.
+    other = planner.client.plan(task="shelf_2", planner="keypoint", seed=1, wait=False, timeout=30)
+    assert not other.accepted and "not task shelf_2's mustard_bottle" in other.message, other.message
+    assert "call ~/clear_demonstration" in other.message and "demonstration: <bag path>" in other.message
+    assert planner.client.clear_demonstration().success
+    again = planner.client.plan(task="shelf_2", planner="keypoint", seed=1, wait=False, timeout=30)
+    assert again.accepted and "the task's bag" in again.message, again.message
+
 
 # --------------------------------------------------------------------------------------------
 # The node as a process: start-up failure and signals

@@ -111,6 +111,7 @@ COVERED = (
     "ros2 topic echo --once /planner_node/result",
     "ros2 topic echo --once /planner_node/trajectory",
     "ros2 action send_goal --feedback /planner_node/plan_demonstration ",
+    "ros2 param list /planner_node",
     "ros2 param describe /planner_node ",
     "ros2 param set /planner_node ",
     "ros2 service call /planner_node/clear_demonstration ",
@@ -178,7 +179,7 @@ LONG_GOAL = "{task: waiter, robot: kmr_iiwa, planner: keypoint, seed: 1}"
 
 
 def _goal_planning(env: dict) -> tuple[subprocess.Popen, list[str], int]:
-    """`ros2 action send_goal --feedback` of LONG_GOAL, read until its feedback says planning."""
+    """`ros2 action send_goal --feedback` of LONG_GOAL, read until its feedback says it searches."""
     process = subprocess.Popen(
         [str(ROS2), "action", "send_goal", "--feedback", f"{NODE}/plan_demonstration",
          "demo_planner_msgs/action/PlanDemonstration", LONG_GOAL],
@@ -190,10 +191,10 @@ def _goal_planning(env: dict) -> tuple[subprocess.Popen, list[str], int]:
         if not line:
             break
         seen.append(line)
-        if line.strip() == "state: planning":
+        if line.strip() == "state: search":
             break
     job = re.search(r"job_id: (\d+)", "".join(seen))
-    if line.strip() != "state: planning" or job is None:
+    if line.strip() != "state: search" or job is None:
         process.kill()
         pytest.fail("the goal never reported planning:\n" + "".join(seen))
     return process, seen, int(job.group(1))
@@ -242,6 +243,15 @@ def test_action_goal_cancelled_by_ctrl_c(node, cli_env) -> None:
     # The node is free again: the next plan is served at once.
     answer = run_line(_lines_starting("ros2 service call /planner_node/plan ")[0], cli_env).stdout
     assert "success=True" in answer, answer
+
+
+def test_param_list_is_what_planner_node_help_lists(node, cli_env) -> None:
+    listed = run_line(_lines_starting("ros2 param list /planner_node")[0], cli_env).stdout.split()
+    ours = set(listed) - {"/planner_node:", "use_sim_time", "start_type_description_service"}
+    helped = subprocess.run([str(ROS2.with_name("planner_node")), "--help"], env=cli_env, capture_output=True,
+                            text=True, timeout=CALL_TIMEOUT_S).stdout
+    documented = set(re.findall(r"^  (\w+) \(default", helped, flags=re.MULTILINE))
+    assert ours and ours == documented, (sorted(ours - documented), sorted(documented - ours))
 
 
 def test_param_describe_and_out_of_range_set(node, cli_env) -> None:
