@@ -118,6 +118,7 @@ COVERED = (
     "ros2 service call /planner_node/cancel ",
     "ros2 service call /planner_node/plan_demonstration/_action/cancel_goal ",
     "ros2 node info /planner_node",
+    "ros2 action info /planner_node/plan_demonstration",
 )
 
 
@@ -267,6 +268,8 @@ def test_trigger_services_and_node_info(node, cli_env) -> None:
     assert "success=True" in cleared, cleared
     cancelled = run_line(_lines_starting("ros2 service call /planner_node/cancel ")[0], cli_env).stdout
     assert "std_srvs.srv.Trigger_Response(" in cancelled, cancelled
+    action = run_line(_lines_starting("ros2 action info /planner_node/plan_demonstration")[0], cli_env).stdout
+    assert "Action servers: 1\n    /planner_node" in action, action
     info = run_line(_lines_starting("ros2 node info /planner_node")[0], cli_env).stdout
     for name in ("/planner_node/plan:", "/planner_node/plan_demonstration:", "/planner_node/result:",
                  "/demonstration/frames:"):
