@@ -89,7 +89,8 @@ def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"bag replay rate (default 1, faster if the bag lasts over {MAX_REPLAY_S:g} s)")
     parser.add_argument("--max-time", type=float, default=60.0, help="planning time limit in seconds")
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: from the pid)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID (default: the exported ROS_DOMAIN_ID, else one from the pid)")
 
 
 def add_robot_description_arguments(parser: argparse.ArgumentParser) -> None:
@@ -155,6 +156,10 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--check", action="store_true",
                         help="then open it in headless Chromium with the network blocked and print how long "
                              "it took to draw at t=0 and t=end and which requests it tried")
+    parser.add_argument("--screenshot", default=None, metavar="PNG",
+                        help="then draw it in headless Chromium and save that picture (at --at)")
+    parser.add_argument("--at", default="0", metavar="T",
+                        help="time of the --screenshot in seconds, or end (default 0)")
 
 
 def add_synth_arguments(parser: argparse.ArgumentParser) -> None:

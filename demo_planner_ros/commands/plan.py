@@ -7,6 +7,7 @@ import json
 import signal
 from pathlib import Path
 
+from demo_planner_ros.commands.plan_progress import PlanProgressLine
 from demo_planner_ros.commands.robot_option import register_cli_robot
 from demo_planner_ros.commands.view import describe
 from demo_planner_ros.demonstration.mcap_io import read_demonstration_bag
@@ -43,10 +44,11 @@ def run(args: argparse.Namespace) -> int:
     cancel = CancelToken()
     previous = signal.signal(signal.SIGINT, lambda *_: cancel.cancel())
     try:
-        outcome = plan(PlanRequest(args.task, robot=robot, robot_pose_id=args.robot_pose,
-                                   demonstration=args.demonstration, planner=args.planner, seed=args.seed,
-                                   max_planning_time=args.max_time, max_iterations=args.max_iterations,
-                                   config=config, cancel=cancel))
+        with PlanProgressLine(cancel) as shown:
+            outcome = plan(PlanRequest(args.task, robot=robot, robot_pose_id=args.robot_pose,
+                                       demonstration=args.demonstration, planner=args.planner, seed=args.seed,
+                                       max_planning_time=args.max_time, max_iterations=args.max_iterations,
+                                       config=config, cancel=cancel, progress=shown.on_search))
     finally:
         signal.signal(signal.SIGINT, previous)
     if args.save_path and outcome.path is not None:
