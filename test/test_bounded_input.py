@@ -89,6 +89,8 @@ def test_unknown_and_unread_start_up_parameters_are_named() -> None:
     (["-p", "task:="], "Couldn't parse parameter override rule: '-p task:='"),
     (["-p", "demonstration_topic:=bad topic"], "demonstration_topic: failed to resolve name"),
     (["-p", "robot:=" + "[" * 100 + "]" * 100], "parameter robot: YAML nested more than"),
+    # A declared parameter of the robot description: read (and refused for what it says), not unknown.
+    (["-p", "robot_description:=<robot", "-p", "franka_hand_flange:=link_eef"], "robot_description: "),
 ])
 def test_the_node_refuses_bad_start_up_arguments_in_one_line(args: list[str], expected: str) -> None:
     done = _cli("--ros-args", *args, "-p", "name_check_time:=0.0", module="demo_planner_ros.ros.planner_node")

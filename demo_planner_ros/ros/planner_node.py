@@ -74,7 +74,7 @@ from demo_planner_ros.ros.goal_liveness import Caller, Callers
 from demo_planner_ros.ros.jobs import JobQueue, PlanJob, QueueFull
 from demo_planner_ros.ros.markers import path_markers, scene_markers
 from demo_planner_ros.ros.qos import FRAME_QOS, LATCHED_QOS, REQUEST_BURST, STATUS_QOS, service_qos
-from demo_planner_ros.ros.robot_description import RobotDescriptionSource
+from demo_planner_ros.ros.robot_description import PARAMETER_HELP as DESCRIPTION_PARAMETERS, RobotDescriptionSource
 from demo_planner_ros.scene.description import DescriptionError
 from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
@@ -361,7 +361,7 @@ class PlannerNode(Node):
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
         try:
-            startup_args.check_applied(self._argv, list(PARAMETERS), self._parameter_overrides)
+            startup_args.check_applied(self._argv, [*PARAMETERS, *DESCRIPTION_PARAMETERS], self._parameter_overrides)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
@@ -863,7 +863,8 @@ USAGE = """usage: planner_node [--ros-args -p NAME:=VALUE ... -r __node:=NAME]
 Parameters:
 """ + "\n".join(f"  {name} (default {s.default!r}{', read-only' if s.read_only else ''}"
                 f"{f', {s.range[0]}..{s.range[1]}' if s.range else ''}): {s.description}"
-                for name, s in PARAMETERS.items())
+                for name, s in PARAMETERS.items()) + "\n" + \
+    "\n".join(f"  {name} (default {default!r}): {text}" for name, (default, text) in DESCRIPTION_PARAMETERS.items())
 
 
 def main(argv: list[str] | None = None, exit_process: bool = True) -> int:

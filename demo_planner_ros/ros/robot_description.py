@@ -31,6 +31,16 @@ _DESCRIPTIONS = {
 }
 
 
+_HAND_POSE_HELP = "x y z roll pitch yaw (m, rad) of the Franka hand in franka_hand_flange"
+# Every parameter this module declares, with its default and meaning (planner_node --help, and the
+# names a -p may give at start-up).
+PARAMETER_HELP: dict[str, tuple[object, str]] = {
+    **{name: ("/robot_description" if name == "robot_description_topic" else "", text)
+       for name, text in _DESCRIPTIONS.items()},
+    "franka_hand_pose": ([0.0] * 6, _HAND_POSE_HELP),
+}
+
+
 class RobotDescriptionSource:
     """Declares the description parameters on `node` and follows the topic; `active` is the name of
     the robot last registered from them (None before any)."""
@@ -44,13 +54,12 @@ class RobotDescriptionSource:
         self.error: str | None = None      # why the last description was refused
         values = {}
         for name, text in _DESCRIPTIONS.items():
-            default = "/robot_description" if name == "robot_description_topic" else ""
-            values[name] = node.declare_parameter(name, default, ParameterDescriptor(
+            values[name] = node.declare_parameter(name, PARAMETER_HELP[name][0], ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_STRING, description=text,
                 read_only=name == "robot_description_topic")).value
         self._hand_pose = node.declare_parameter("franka_hand_pose", [0.0] * 6, ParameterDescriptor(
             name="franka_hand_pose", type=ParameterType.PARAMETER_DOUBLE_ARRAY, read_only=True,
-            description="x y z roll pitch yaw (m, rad) of the Franka hand in franka_hand_flange")).value
+            description=_HAND_POSE_HELP)).value
         self._urdf, self._srdf, self._flange = (values["robot_description"], values["robot_description_semantic"],
                                                 values["franka_hand_flange"])
         if self._urdf:
