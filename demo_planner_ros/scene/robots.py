@@ -186,6 +186,16 @@ def robot_spec(name: str) -> RobotSpec:
     return spec
 
 
+def canonical_robot_name(name: str) -> str:
+    """The name `robot_spec(name)` answers for, without building a bundled robot's model (a task
+    file lists robots it may never plan for: building the xArm7's took 1 s of every shelf task's
+    load). UnknownRobotError (a ValueError) for an unknown name."""
+    name = ROBOT_ALIASES.get(name, name)
+    if name in _SPECS or name in _REGISTERED or _bundled_yaml(name) is not None:
+        return name
+    return robot_spec(name).name       # raises, listing the known robots
+
+
 def known_robot_names() -> tuple[str, ...]:
     """Built-in, bundled (config/robots) and registered robot names."""
     return (*ROBOT_NAMES, *sorted(set(_REGISTERED) | {p.stem for p in ROBOTS_DIR.glob("*.yaml")}))
@@ -642,14 +652,24 @@ def register_robot(description: RobotDescription) -> RobotSpec:
     return spec
 
 
-def _bundled_robot(name: str) -> RobotSpec | None:
-    """A robot YAML shipped in config/robots/<name>.yaml, registered on first use."""
+def _bundled_yaml(name: str) -> Path | None:
+    """config/robots/<name>.yaml when it exists."""
     if not name.replace("_", "").replace("-", "").isalnum():
         return None
     path = ROBOTS_DIR / f"{name}.yaml"
-    if not path.is_file():
+    return path if path.is_file() else None
+
+
+def _bundled_robot(name: str) -> RobotSpec | None:
+    """A robot YAML shipped in config/robots/<name>.yaml, registered on first use; its robot is
+    named by the file."""
+    path = _bundled_yaml(name)
+    if path is None:
         return None
-    return register_robot(load_robot_yaml(path))
+    description = load_robot_yaml(path)
+    if description.name != name:
+        raise DescriptionError(f"{path}: name {description.name!r} is not the file's name {name!r}")
+    return register_robot(description)
 
 
 def load_robot(name: str, base_pose: pin.SE3 | None = None, *, exact_meshes: bool = False) -> Robot:

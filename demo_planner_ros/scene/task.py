@@ -48,7 +48,7 @@ from demo_planner_ros.geometry import PoseError, pose_from_dict, pose_to_dict
 from demo_planner_ros.input_files import MAX_TASK_BYTES, InputFileError, path_exists, read_regular_file
 from demo_planner_ros.scene.description import DescriptionError, description_from_dict, load_robot_yaml
 from demo_planner_ros.scene.objects import register_object_type
-from demo_planner_ros.scene.robots import known_robot_names, register_robot, robot_spec
+from demo_planner_ros.scene.robots import canonical_robot_name, known_robot_names, register_robot, robot_spec
 
 ROBOT_PLATFORM = "robot_platform"
 KEY_POSE_SOURCES = ("demonstration", "task")
@@ -379,21 +379,21 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
             _register_task_robot(str(robot_name), entry["robot"], source, f"{where}.robot")
             descriptions[str(robot_name)] = entry["robot"]
         try:
-            spec = robot_spec(str(robot_name))
+            name = canonical_robot_name(str(robot_name))
         except ValueError as exc:
             raise TaskError(f"{where}: {exc}") from None
         poses = _require(entry, "base_poses", where, list)
         if "sampling" in entry:
-            sampling[spec.name] = _sampling_region(entry["sampling"], f"{where}.sampling")
-        if not poses and spec.name not in sampling:
+            sampling[name] = _sampling_region(entry["sampling"], f"{where}.sampling")
+        if not poses and name not in sampling:
             raise TaskError(f"{where}.base_poses: needs at least one pose (or a sampling region "
                             "for `demo-planner sample-poses`)")
-        robots[spec.name] = [_pose(p, f"{where}.base_poses[{k}]") for k, p in enumerate(poses)]
+        robots[name] = [_pose(p, f"{where}.base_poses[{k}]") for k, p in enumerate(poses)]
         if "start_q" in entry:
-            q = entry["start_q"]
-            if not isinstance(q, list) or len(q) != len(spec.start_q):
-                raise TaskError(f"{where}.start_q: expected {len(spec.start_q)} joint values")
-            start_q[spec.name] = [float(v) for v in q]
+            q, dof = entry["start_q"], len(robot_spec(name).start_q)
+            if not isinstance(q, list) or len(q) != dof:
+                raise TaskError(f"{where}.start_q: expected {dof} joint values")
+            start_q[name] = [float(v) for v in q]
     if not robots:
         raise TaskError("robots: a task needs at least one robot")
     default_robot = str(data.get("default_robot", next(iter(robots))))
