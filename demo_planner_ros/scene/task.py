@@ -379,21 +379,21 @@ def task_from_dict(data: Any, source: Path | None = None) -> Task:
             _register_task_robot(str(robot_name), entry["robot"], source, f"{where}.robot")
             descriptions[str(robot_name)] = entry["robot"]
         try:
-            name = canonical_robot_name(str(robot_name))
+            robot = canonical_robot_name(str(robot_name))
         except ValueError as exc:
             raise TaskError(f"{where}: {exc}") from None
         poses = _require(entry, "base_poses", where, list)
         if "sampling" in entry:
-            sampling[name] = _sampling_region(entry["sampling"], f"{where}.sampling")
-        if not poses and name not in sampling:
+            sampling[robot] = _sampling_region(entry["sampling"], f"{where}.sampling")
+        if not poses and robot not in sampling:
             raise TaskError(f"{where}.base_poses: needs at least one pose (or a sampling region "
                             "for `demo-planner sample-poses`)")
-        robots[name] = [_pose(p, f"{where}.base_poses[{k}]") for k, p in enumerate(poses)]
+        robots[robot] = [_pose(p, f"{where}.base_poses[{k}]") for k, p in enumerate(poses)]
         if "start_q" in entry:
-            q, dof = entry["start_q"], len(robot_spec(name).start_q)
+            q, dof = entry["start_q"], len(robot_spec(robot).start_q)
             if not isinstance(q, list) or len(q) != dof:
                 raise TaskError(f"{where}.start_q: expected {dof} joint values")
-            start_q[name] = [float(v) for v in q]
+            start_q[robot] = [float(v) for v in q]
     if not robots:
         raise TaskError("robots: a task needs at least one robot")
     default_robot = str(data.get("default_robot", next(iter(robots))))

@@ -143,8 +143,9 @@ def test_unreachable_goal_fails_naming_the_object_and_placement():
 
 def test_invalid_start_is_reported():
     data = yaml.safe_load((TASKS_DIR / "shelf_1.yaml").read_text())
-    data["objects"][0]["placements"][0]["pose"]["xyz"] = [0.096, 0.104, 0.95]   # where the arm is
-    data["objects"][0]["placements"][0]["support"] = "table"
+    # Resting on the table where the robot's base stands.
+    base = Scene(load_task("shelf_1"), "panda", 0).robot.base_pose.translation
+    data["objects"][0]["placements"][0]["pose"]["xyz"][:2] = [float(base[0]), float(base[1])]
     data.pop("demonstration")
     task = task_from_dict(data)
     outcome = plan(PlanRequest(task, "panda", 0, planner="keypoint", seed=1, max_planning_time=10))

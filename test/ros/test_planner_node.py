@@ -298,6 +298,8 @@ def test_request_defaults_and_bounded_buffer(ros_domain) -> None:
         assert (Path(job.task).stem, job.robot, job.robot_pose_id, job.planner) == ("shelf_1", "panda", 3, "keypoint")
         assert job.max_planning_time == 12.5 and job.params["translation_noise"] == 0.05
         assert job.params["rotation_noise"] == pytest.approx(np.deg2rad(1.0))
+        # (Frames of shelf_1's box would refuse a tunnel request: they go first.)
+        assert client.clear_demonstration().success
         other = node.make_job(PlanFromDemonstration.Request(task="tunnel", robot_pose_id=-1, planner="demo_guided",
                                                             max_planning_time=2.0, seed=7))
         assert (Path(other.task).stem, other.robot, other.robot_pose_id) == ("tunnel", "panda", 0)

@@ -147,7 +147,7 @@ def test_plan_view_and_node_helper_write_pages(solved, tmp_path, capsys):
 def test_bad_input_is_a_clear_error(solved, tmp_path, capsys):
     out = tmp_path / "x.html"
     assert cli.main(["view", str(tmp_path / "missing.json"), "--out", str(out)]) == 2
-    assert "No such file" in capsys.readouterr().err
+    assert f"path_file: {tmp_path / 'missing.json'} not found" in capsys.readouterr().err
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     assert cli.main(["view", str(bad), "--out", str(out)]) == 2
