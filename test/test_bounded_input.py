@@ -84,6 +84,16 @@ def test_unknown_and_unread_start_up_parameters_are_named() -> None:
     check_applied(["planner_node", "--ros-args", "-p", "planner_node:robot:=ur5"], ["robot"], {"robot": "ur5"})
 
 
+def test_unknown_names_in_a_parameter_file_are_named(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text("planner_node:\n  ros__parameters:\n    queue_sise: 3\n    robot: ur5\n"
+                      "other_node:\n  ros__parameters:\n    anything: 1\n")
+    argv = ["planner_node", "--ros-args", "--params-file", str(params)]
+    with pytest.raises(StartupArgumentError, match=rf"unknown parameter\(s\) queue_sise \(in {params}\)"):
+        check_applied(argv, ["queue_size", "robot"], {"robot": "ur5"}, ["planner_node", "/planner_node"])
+    check_applied(argv, ["queue_size", "robot"], {"robot": "ur5"}, ["renamed"])    # not this node's section
+
+
 @pytest.mark.parametrize("args, expected", [
     (["-p", "queue_sise:=3"], "unknown parameter(s) queue_sise"),
     (["-p", "task:="], "Couldn't parse parameter override rule: '-p task:='"),

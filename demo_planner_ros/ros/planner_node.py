@@ -354,7 +354,8 @@ class PlannerNode(Node):
             except ParameterException as exc:
                 raise StartupError(f"parameter {name}: {exc}") from None
         try:
-            startup_args.check_applied(self._argv, list(PARAMETERS) + ["view_dir"], self._parameter_overrides)
+            startup_args.check_applied(self._argv, list(PARAMETERS) + ["view_dir"], self._parameter_overrides,
+                                       (self.get_name(), self.get_fully_qualified_name()))
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         problems = [why for name, value in values.items() if (why := check_tunable(name, value))]
