@@ -48,11 +48,15 @@ class CancelToken:
         self.phase = name
 
 
-_local = threading.local()
+class _Scope(threading.local):
+    token: CancelToken | None = None     # a class default: no attribute lookup fails (that cost 2 us)
+
+
+_local = _Scope()
 
 
 def current_token() -> CancelToken | None:
-    return getattr(_local, "token", None)
+    return _local.token
 
 
 @contextmanager
@@ -67,9 +71,9 @@ def cancel_scope(token: CancelToken | None) -> Iterator[None]:
 
 
 def checkpoint() -> None:
-    """Raise Cancelled if the current scope's token is cancelled. Costs 0.1 us: call it per loop step
-    that may take a millisecond or more."""
-    token = getattr(_local, "token", None)
+    """Raise Cancelled if the current scope's token is cancelled. Costs 0.3-0.4 us (in a scope or not):
+    call it per loop step that may take a millisecond or more."""
+    token = _local.token
     if token is not None and token._event.is_set():
         raise Cancelled(f"cancelled during {token.phase or 'the job'}")
 
