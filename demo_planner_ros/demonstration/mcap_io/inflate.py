@@ -33,6 +33,10 @@ MAX_BAG_MESSAGES = 200_000
 # more than this is refused before it is inflated.
 MAX_CHUNK_INFLATED_BYTES = 64 * MIB
 _CHECK_EVERY = 1024      # records between cancellation checkpoints (a record parses in about 2 us)
+# Chunks up to this size are inflated in one bounded read and parsed from memory; larger ones as a
+# stream. shelf_3's bag, fastest of 40 reads: mcap's breakup_chunk 62 ms, all chunks streamed 83 ms,
+# small chunks whole 68 ms (2026-12-24, a loaded machine).
+_WHOLE_CHUNK_BYTES = 4 * MIB
 
 
 class BagBoundError(BagError):
@@ -109,7 +113,11 @@ def chunk_records(chunk: Chunk, budget: ReadBudget) -> Iterator[Any]:
         raise BagBoundError(f"{budget.where}: a chunk declares {chunk.uncompressed_size / MIB:.1f} MiB inflated, over "
                             f"the {budget.max_bytes / MIB:g} MiB bound on what a bag decompresses to")
     counted = _Counted(_decompressed(chunk), chunk.uncompressed_size, budget, chunk.uncompressed_crc != 0)
-    stream = ReadDataStream(io.BufferedReader(counted, buffer_size=256 * 1024))
+    if chunk.uncompressed_size <= _WHOLE_CHUNK_BYTES:
+        data = io.BufferedReader(counted, buffer_size=chunk.uncompressed_size + 1).read(chunk.uncompressed_size + 1)
+        stream = ReadDataStream(io.BytesIO(data))
+    else:
+        stream = ReadDataStream(io.BufferedReader(counted, buffer_size=256 * 1024))
     records = 0
     while stream.count < chunk.uncompressed_size:
         records += 1
