@@ -9,7 +9,9 @@ with a feedback subscription appeared since the previous goal, that participant 
 process that starts, sends a goal and waits): the goal's client is gone when that participant has
 no feedback subscription left, whatever other clients exist. Otherwise (several new participants,
 or none: a long-lived client sending again) the goal's clients are the feedback subscriptions
-present when it began, and it is orphaned when all of them have left. A wait=true ~/plan caller
+present when it began, and it is orphaned when all of them have left. (A long-lived client that
+sends after another process created an action client, which sent nothing yet, has its goal taken
+for that process's.) A wait=true ~/plan caller
 is followed the same way through the request writers of ~/plan. Before this, a goal whose
 client was SIGKILLed ran to its 60 s limit while another action client of the node was alive
 (2026-12-24). A SIGKILLed process leaves the graph when its DDS lease ends: 18 s on this machine.
