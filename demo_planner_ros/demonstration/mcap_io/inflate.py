@@ -3,9 +3,10 @@
 The file bound (input_files.MAX_BAG_BYTES) says nothing of what a chunk inflates to: a 27 KB bag
 whose one zstd chunk inflates to 256 MiB of 1.7 M messages took 75 s and 3 GB of memory to read
 with mcap's `breakup_chunk`, which inflates a chunk whole and keeps every record (2026-12-24).
-Here a chunk is inflated piece by piece while its records are parsed, the bytes and the messages
-of the whole bag are counted against a `ReadBudget`, and the read stops with BagError naming the
-bound as soon as one is passed. Every 1024 records it is a cancellation checkpoint.
+Here a chunk is refused before it is inflated when it declares more than the bounds allow, and is
+never inflated past what it declares (a large one piece by piece while its records are parsed); the
+bytes and the messages of the whole bag are counted against a `ReadBudget`, and the read stops with
+BagError naming the bound as soon as one is passed. Every 1024 records it is a cancellation checkpoint.
 """
 
 from __future__ import annotations
