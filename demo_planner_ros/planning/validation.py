@@ -35,7 +35,7 @@ import pinocchio as pin
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
 from demo_planner_ros.scene.collision import interpolate
-from demo_planner_ros.scene.placement import placement_error, support_set
+from demo_planner_ros.scene.placement import SupportMatch, placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 
@@ -189,10 +189,11 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
                             f"(> {p.max_waypoint_step})")
         grasp = _grasp_of(scene, w0)
         placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
-        # One model per state and resting poses (the held object's moves with the gripper); objects
-        # riding on a moving base need another model than parked ones.
-        key = (w0.state, np.round(raw[k][[oid != held0 for oid in object_ids]], 6).tobytes(),
-               tuple(pl.support for pl in placements.values()))
+        # One model per state and resting placements (the held object's moves with the gripper), an
+        # object riding on the moving base by its pose on the platform: one model for a whole carry
+        # instead of one per segment (the waiter: 819 models of 10 ms each before, 6 s of 24 s).
+        key = (w0.state, tuple((pl.support, np.round(pin.SE3ToXYZQUAT(pl.pose), 6).tobytes())
+                               for oid, pl in placements.items() if oid != held0))
         checker = checkers.get(key)
         if checker is None:
             checker = scene.checker_for(placements, grasp)
@@ -226,15 +227,22 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
                   poses: list[list[pin.SE3]], p: ValidationParams, problems: list[str]) -> np.ndarray:
     """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
     every object grasped or placed (one problem per object and run of consecutive waypoints)."""
+    # The furniture's polygons once; a mobile robot's platform polygon at each waypoint's base
+    # configuration, built only when a resting object's test needs it. A match is looked up per object
+    # pose over the furniture and per object pose and base configuration over the platform: resting
+    # objects keep their pose bytes over many waypoints while the base moves (the waiter: 1 361
+    # support sets and 3 313 whole tests before, 4.8 + 7.8 s of a 24 s validation).
     fixed_supports = support_set({k: v for k, v in scene.support_surfaces().items() if k != ROBOT_PLATFORM})
     mobile = scene.robot.spec.platform_surface is not None
     placed = np.zeros((len(q), len(scene.object_ids)), dtype=bool)
-    known: dict[tuple, object] = {}  # resting objects keep their pose over many waypoints
+    on_fixed: dict[tuple, SupportMatch | None] = {}
+    on_platform: dict[tuple, SupportMatch | None] = {}
+    platforms: dict[bytes, object] = {}
     failing: dict[str, list[tuple[int, str]]] = {}
     object_ids = list(path.object_ids)
     for k, w in enumerate(path.waypoints):
-        supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
         held, handle_name = w.held, w.state.handle
+        base_key = q[k][scene.base_q_indices].tobytes()
         for i, oid in enumerate(object_ids):
             if oid == held:  # grasped must hold; whether it is also placed matters to no rule
                 usable = {h.name: h for h in scene.handles(oid)}
@@ -247,10 +255,24 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
                     failing.setdefault(oid, []).append((k, f"held object {oid} is not grasped: the gripper is "
                                                            f"{error:.2e} (|log6|) from handle {handle_name}"))
                 continue
-            key = (i, raw[k, i].tobytes(), q[k][scene.base_q_indices].tobytes())
-            if key not in known:
-                known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
-            match = known[key]
+            # Placed on either suffices (the combined best match is placed then too), so the other
+            # test runs only when the first fails: for the message, the best match of both.
+            pose_key = (i, raw[k, i].tobytes())
+            match = on_fixed.get(pose_key)
+            if mobile and not (match is not None and match.placed):
+                key = pose_key + (base_key,)
+                if key not in on_platform:
+                    if base_key not in platforms:
+                        platforms[base_key] = support_set(
+                            {ROBOT_PLATFORM: [scene.robot.spec.platform_surface.in_frame(scene.platform_pose(q[k]))]})
+                    on_platform[key] = placement_error(scene.object_types[oid], poses[k][i], platforms[base_key])
+                match = on_platform[key]
+                if match is None or not match.placed:
+                    if pose_key not in on_fixed:
+                        on_fixed[pose_key] = placement_error(scene.object_types[oid], poses[k][i], fixed_supports)
+                    match = _better(on_fixed[pose_key], match)
+            elif pose_key not in on_fixed:
+                match = on_fixed[pose_key] = placement_error(scene.object_types[oid], poses[k][i], fixed_supports)
             placed[k, i] = match is not None and match.placed
             if not placed[k, i]:
                 where = ("no face over any support" if match is None else
@@ -268,6 +290,20 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
                 problems.append(f"grasped or placed: waypoint {k0}{through}: {text}")
                 first = n
     return placed
+
+
+def _better(furniture: SupportMatch | None, platform: SupportMatch | None) -> SupportMatch | None:
+    """`placement_error`'s answer over the furniture and the platform together, from its answers
+    over each: the first best of the matches in that order (the platform's polygon comes last)."""
+    if platform is None:
+        return furniture
+    if furniture is None:
+        return platform
+
+    def rank(m: SupportMatch) -> tuple:
+        return (not m.placed, m.band_violation, m.max_height_error)
+
+    return platform if rank(platform) < rank(furniture) else furniture
 
 
 def _check_placed_motion(scene: Scene, object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],

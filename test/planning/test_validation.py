@@ -192,3 +192,39 @@ def test_start_and_goal_placements_are_the_tasks_and_a_disagreeing_demonstration
         bottle, placements=bottle.placements[:-1] + (moved,))
     with pytest.raises(TaskError, match=r"goal placement of object mustard_bottle \(stage 2\): \d\d\.\d mm"):
         build_problem(Scene(task, "panda", 0), demo)
+
+
+@pytest.fixture(scope="module")
+def waiter_path() -> ManipulationPath:
+    """A real mobile-robot path (bundled waiter, pose 2, seed 1: 442 iterations, 4-8 s): objects ride on
+    the KMR's platform while its base moves."""
+    outcome = plan(PlanRequest("waiter", "kmr_iiwa", 2, planner="demo_guided", seed=1, max_planning_time=120))
+    assert outcome.success, outcome.message
+    return outcome.path
+
+
+def _riding(path: ManipulationPath) -> tuple[int, str]:
+    """A waypoint inside a state where the base moves and a resting object moves with it, and that object."""
+    scene = Scene(load_task(path.task), path.robot, path.robot_pose_id)
+    base, w = scene.base_q_indices, path.waypoints
+    for k in range(len(w) // 2, len(w) - 1):
+        if w[k - 1].state == w[k].state == w[k + 1].state and np.any(w[k].q[base] != w[k + 1].q[base]):
+            for i, oid in enumerate(path.object_ids):
+                if oid != w[k].held and np.any(w[k].objects[i] != w[k + 1].objects[i]):
+                    return k, oid
+    raise AssertionError("no waypoint where an object rides on the moving base")
+
+
+def test_objects_riding_on_the_mobile_base_must_stay_placed_on_it(waiter_path):
+    assert validate_path(waiter_path).valid
+    k, oid = _riding(waiter_path)
+    shifted = _copy(waiter_path)
+    _move(shifted, k, oid, (0.005, 0.0, 0.0))         # slides 5 mm on the platform
+    found = _problems(shifted, "placed objects do not move")
+    assert any(f"waypoints {k - 1}-{k}: placed object {oid} moves" in p for p in found), found
+    lifted = _copy(waiter_path)
+    _move(lifted, k, oid, (0.0, 0.0, 0.03))           # floats 3 cm above it
+    found = _problems(lifted, "grasped or placed")
+    assert len(found) == 1 and found[0].startswith(f"grasped or placed: waypoint {k}: object {oid} is neither "
+                                                   f"grasped nor placed (nearest: face "), found
+    assert " on robot_platform at 31." in found[0], found   # 3 cm above the platform, which it rode on
