@@ -17,13 +17,15 @@ from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify,
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.reachability import check_reachability
 from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress
-from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, UniformSampler, hand_paths
+from demo_planner_ros.planning.samplers import (DemonstrationGuidedSampler, PlatformGuide, UniformSampler, hand_paths,
+                                                 transition_base_seed)
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import time_parameterize
 from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.planning.validation import ValidationParams, validate_path
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import ROBOT_PLATFORM
 
 
 def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanRequest,
@@ -42,13 +44,15 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     q_start = scene.start_configuration()
     uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
     guided = planner.guided_sampling
-    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
+    platform = _platform_guide(problem) if guided else None
+    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution,
+                                    base_seed=transition_base_seed(platform, config.sampling) if platform else None)
     if guided:
         # A mobile robot's contacts on its tray move with its base: a line between where they are at
         # the start is no guide, so the transit targets are for fixed arms.
         paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
                  if scene.base_q_indices.size == 0 else None)
-        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
+        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths, platform)
     else:
         sampler = uniform
     rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
@@ -110,6 +114,21 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
                        "transition_samples": float(transitions.attempts),
                        "transition_successes": float(transitions.successes), "validation_s": validation_s}
     return outcome
+
+
+def _platform_guide(problem: DemonstrationProblem) -> PlatformGuide | None:
+    """The demonstrated platform's poses for a mobile robot's base targets, when the demonstration
+    tracks the platform (its `robot_platform` row)."""
+    scene, segmentation = problem.scene, problem.segmentation
+    if scene.base_q_indices.size == 0 or segmentation is None:
+        return None
+    track = segmentation.support_tracks.get(ROBOT_PLATFORM)
+    if track is None or len(segmentation.grasps) != len(problem.in_hand_poses):
+        return None
+    return PlatformGuide.for_robot(scene.robot.model, scene.base_q_indices, scene.platform_pose,
+                                   scene.start_configuration(), track,
+                                   [g.frame_indices for g in segmentation.grasps],
+                                   [stage.frames for stage in segmentation.placements])
 
 
 def _require_valid(outcome: PlanOutcome, scene: Scene, params: ValidationParams) -> None:

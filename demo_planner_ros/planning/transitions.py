@@ -13,6 +13,7 @@ and every one of them and both short segments are collision-checked in their sta
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,9 @@ import pinocchio as pin
 
 from demo_planner_ros.planning.graph import ConstraintGraph, State, Transition
 from demo_planner_ros.scene.ik import InverseKinematics
+
+# (transition, seed configuration, rng) -> the seed with its mobile base parked elsewhere, or None.
+BaseSeed = Callable[[Transition, np.ndarray, np.random.Generator], "np.ndarray | None"]
 
 
 @dataclass(frozen=True)
@@ -66,10 +70,13 @@ class TransitionSample:
 
 class TransitionSampler:
     def __init__(self, graph: ConstraintGraph, ik: InverseKinematics, params: TransitionParams | None = None, *,
-                 resolution: float):
+                 resolution: float, base_seed: BaseSeed | None = None):
         """resolution: rad per joint between checked configurations of the short segments, the
-        search's (RrtParams.resolution)."""
+        search's (RrtParams.resolution). base_seed: where to park a mobile base for a transition onto
+        or off its platform (demo_guided: near the demonstrated platform), else the seed's or a
+        uniform base."""
         self.graph = graph
+        self.base_seed = base_seed
         self.ik = ik
         self.params = params or TransitionParams()
         self.resolution = resolution
@@ -130,7 +137,10 @@ class TransitionSampler:
             # The object rides on the mobile base's platform: park the base (seed's or a random
             # one) and solve for the arm only, so the handle's pose is known.
             seed_q = (seed_q if seed_q is not None else scene.robot.start_configuration()).copy()
-            if rng.random() < 0.5:
+            parked = self.base_seed(transition, seed_q, rng) if self.base_seed is not None else None
+            if parked is not None:
+                seed_q = parked
+            elif rng.random() < 0.5:
                 base = scene.base_q_indices
                 seed_q[base] = rng.uniform(scene.robot.lower[base], scene.robot.upper[base])
             frozen = scene.base_q_indices
