@@ -169,7 +169,8 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
     object_ids = list(path.object_ids)   # == scene.object_ids, which builds a new list per call
-    placed = _placed_flags(scene, path, q, raw, poses, p, problems)
+    platform = _PlatformPoses(scene, q) if scene.robot.spec.platform_link is not None else None
+    placed = _placed_flags(scene, path, q, raw, poses, platform, p, problems)
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
     for k in range(last):
@@ -178,7 +179,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             break
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
         held0 = w0.held
-        _check_placed_motion(scene, object_ids, raw, poses, q, placed, k, {held0, w1.held}, p, problems)
+        _check_placed_motion(object_ids, raw, poses, platform, placed, k, {held0, w1.held}, p, problems)
         if w0.state != w1.state:
             if np.max(np.abs(q[k + 1] - q[k])) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
@@ -188,7 +189,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
                             f"(> {p.max_waypoint_step})")
         grasp = _grasp_of(scene, w0)
-        placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
+        placements = _segment_placements(object_ids, poses, platform, k, held0, p.motion_tolerance)
         # One model per state and resting placements (the held object's moves with the gripper), an
         # object riding on the moving base by its pose on the platform: one model for a whole carry
         # instead of one per segment (the waiter: 819 models of 10 ms each before, 6 s of 24 s).
@@ -224,7 +225,8 @@ def _grasp_of(scene: Scene, waypoint: PathPoint) -> Grasp | None:
 
 
 def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.ndarray,
-                  poses: list[list[pin.SE3]], p: ValidationParams, problems: list[str]) -> np.ndarray:
+                  poses: list[list[pin.SE3]], platform: _PlatformPoses | None, p: ValidationParams,
+                  problems: list[str]) -> np.ndarray:
     """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
     every object grasped or placed (one problem per object and run of consecutive waypoints)."""
     # The furniture's polygons once; a mobile robot's platform polygon at each waypoint's base
@@ -264,7 +266,7 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
                 if key not in on_platform:
                     if base_key not in platforms:
                         platforms[base_key] = support_set(
-                            {ROBOT_PLATFORM: [scene.robot.spec.platform_surface.in_frame(scene.platform_pose(q[k]))]})
+                            {ROBOT_PLATFORM: [scene.robot.spec.platform_surface.in_frame(platform[k])]})
                     on_platform[key] = placement_error(scene.object_types[oid], poses[k][i], platforms[base_key])
                 match = on_platform[key]
                 if match is None or not match.placed:
@@ -306,41 +308,54 @@ def _better(furniture: SupportMatch | None, platform: SupportMatch | None) -> Su
     return platform if rank(platform) < rank(furniture) else furniture
 
 
-def _check_placed_motion(scene: Scene, object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],
-                         q: np.ndarray, placed: np.ndarray, k: int, held: set, p: ValidationParams,
-                         problems: list[str]) -> None:
+class _PlatformPoses:
+    """The mobile robot's platform pose at each waypoint, computed once (rules 5 and 6 and the
+    segments' placements ask for it per object and segment)."""
+
+    def __init__(self, scene: Scene, q: np.ndarray):
+        self._scene = scene
+        self._q = q
+        self._poses: dict[int, pin.SE3] = {}
+
+    def __getitem__(self, k: int) -> pin.SE3:
+        pose = self._poses.get(k)
+        if pose is None:
+            pose = self._poses[k] = self._scene.platform_pose(self._q[k])
+        return pose
+
+
+def _check_placed_motion(object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],
+                         platform: _PlatformPoses | None, placed: np.ndarray, k: int, held: set,
+                         p: ValidationParams, problems: list[str]) -> None:
     """Rule 6: an object placed at waypoints k and k+1, not held in either, does not move (objects on
     the mobile robot's platform: relative to the platform)."""
     for i, oid in enumerate(object_ids):
         if oid in held or not (placed[k, i] and placed[k + 1, i]) or np.array_equal(raw[k, i], raw[k + 1, i]):
             continue
         motion = _log6_norm(poses[k][i], poses[k + 1][i])
-        if motion > p.motion_tolerance and not _on_platform(scene, poses[k][i], poses[k + 1][i], q[k], q[k + 1],
+        if motion > p.motion_tolerance and not _on_platform(platform, poses[k][i], poses[k + 1][i], k,
                                                              p.motion_tolerance):
             problems.append(f"placed objects do not move: waypoints {k}-{k + 1}: placed object {oid} moves "
                             f"(|log6| {motion:.2e} > {p.motion_tolerance:g})")
 
 
-def _segment_placements(scene: Scene, object_ids: list[str], poses: list[list[pin.SE3]], q: np.ndarray, k: int,
-                        held: str | None, tol: float) -> dict[str, Placement]:
+def _segment_placements(object_ids: list[str], poses: list[list[pin.SE3]], platform: _PlatformPoses | None,
+                        k: int, held: str | None, tol: float) -> dict[str, Placement]:
     """Where each object is attached through the segment k -> k+1 (world, or the moving platform)."""
     placements = {}
     for i, oid in enumerate(object_ids):
         a, b = poses[k][i], poses[k + 1][i]
-        if oid != held and scene.robot.spec.platform_link is not None and _on_platform(
-                scene, a, b, q[k], q[k + 1], tol) and \
-                not np.allclose(a.homogeneous, b.homogeneous):
+        if oid != held and _on_platform(platform, a, b, k, tol) and not np.allclose(a.homogeneous, b.homogeneous):
             # Rides on the moving platform through this segment.
-            placements[oid] = Placement(ROBOT_PLATFORM, scene.platform_pose(q[k]).inverse() * a)
+            placements[oid] = Placement(ROBOT_PLATFORM, platform[k].inverse() * a)
         else:
             placements[oid] = Placement("", a)
     return placements
 
 
-def _on_platform(scene: Scene, a: pin.SE3, b: pin.SE3, q0: np.ndarray, q1: np.ndarray, tol: float) -> bool:
-    """A resting object on the mobile robot's platform moves with it: unmoved relative to the platform."""
-    if scene.robot.spec.platform_link is None:
+def _on_platform(platform: _PlatformPoses | None, a: pin.SE3, b: pin.SE3, k: int, tol: float) -> bool:
+    """A resting object on the mobile robot's platform moves with it: unmoved relative to the platform
+    between waypoints k and k+1."""
+    if platform is None:
         return False
-    ra = scene.platform_pose(q0).inverse() * a
-    rb = scene.platform_pose(q1).inverse() * b
-    return _log6_norm(ra, rb) <= tol
+    return _log6_norm(platform[k].inverse() * a, platform[k + 1].inverse() * b) <= tol
