@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from demo_planner_ros.geometry import xyzquat_from_se3
+from demo_planner_ros.planning.api import PlannerConfig
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.planner import _platform_guide
 from demo_planner_ros.planning.problem import build_problem, load_demonstration
@@ -89,3 +90,12 @@ def test_grasp_targets_and_transitions_park_the_base_near_the_demonstrated_platf
     distances = [_planar_gap(_platform(scene, q), last)[0] for q in parked]
     assert np.median(distances) < 3 * params.base_translation_sigma, distances
     assert transition_base_seed(guide, GuidedSamplingParams()) is None   # off by default: keypoint's draws
+
+
+@pytest.mark.parametrize("name, value", [("sampling.base_grasp_probability", "1.5"),
+                                         ("sampling.base_transition_probability", "-0.1"),
+                                         ("sampling.base_translation_sigma", "-1"),
+                                         ("sampling.base_rotation_sigma", "4")])
+def test_base_guidance_parameters_out_of_range_are_refused(name, value):
+    with pytest.raises(ValueError, match=name):
+        PlannerConfig().with_overrides({name: value})
