@@ -35,7 +35,7 @@ import pinocchio as pin
 from demo_planner_ros.cancellation import checkpoint
 from demo_planner_ros.geometry import QUAT_NORM_TOLERANCE, PoseError, pose_to_dict, se3_from_xyzquat, se3_identity_error
 from demo_planner_ros.planning.path import ManipulationPath, PathPoint
-from demo_planner_ros.scene.placement import placement_error, support_set
+from demo_planner_ros.scene.placement import SupportMatch, placement_error, support_set
 from demo_planner_ros.scene.scene import Grasp, Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, load_task
 
@@ -172,7 +172,8 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
         problems.append(f"joint limits: waypoint {int(np.flatnonzero(outside)[0])}: joint limits exceeded")
 
     object_ids = list(path.object_ids)   # == scene.object_ids, which builds a new list per call
-    placed = _placed_flags(scene, path, q, raw, poses, p, problems)
+    platform = _PlatformPoses(scene, q) if scene.robot.spec.platform_link is not None else None
+    placed = _placed_flags(scene, path, q, raw, poses, platform, p, problems)
     checkers: dict[tuple, object] = {}
     static_reported: set[int] = set()
     for k in range(last):
@@ -182,7 +183,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             break
         w0, w1 = path.waypoints[k], path.waypoints[k + 1]
         held0 = w0.held
-        _check_placed_motion(scene, object_ids, raw, poses, q, placed, k, {held0, w1.held}, p, problems)
+        _check_placed_motion(object_ids, raw, poses, platform, placed, k, {held0, w1.held}, p, problems)
         if w0.state != w1.state:
             if np.max(np.abs(space.difference(q[k], q[k + 1]))) > 1e-9:
                 problems.append(f"transition: waypoints {k}-{k + 1}: the robot moves during a grasp/release")
@@ -192,11 +193,12 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
             problems.append(f"waypoint step: waypoints {k}-{k + 1}: joints move {step:.3f} rad "
                             f"(> {p.max_waypoint_step})")
         grasp = _grasp_of(scene, w0)
-        placements = _segment_placements(scene, object_ids, poses, q, k, held0, p.motion_tolerance)
-        # One model per state and resting poses (the held object's moves with the gripper); objects
-        # riding on a moving base need another model than parked ones.
-        key = (w0.state, np.round(raw[k][[oid != held0 for oid in object_ids]], 6).tobytes(),
-               tuple(pl.support for pl in placements.values()))
+        placements = _segment_placements(object_ids, poses, platform, k, held0, p.motion_tolerance)
+        # One model per state and resting placements (the held object's moves with the gripper), an
+        # object riding on the moving base by its pose on the platform: one model for a whole carry
+        # instead of one per segment (the waiter: 819 models of 10 ms each before, 6 s of 24 s).
+        key = (w0.state, tuple((pl.support, np.round(pin.SE3ToXYZQUAT(pl.pose), 6).tobytes())
+                               for oid, pl in placements.items() if oid != held0))
         checker = checkers.get(key)
         if checker is None:
             checker = scene.checker_for(placements, grasp)
@@ -227,19 +229,27 @@ def _grasp_of(scene: Scene, waypoint: PathPoint) -> Grasp | None:
 
 
 def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.ndarray,
-                  poses: list[list[pin.SE3]], p: ValidationParams, problems: list[str]) -> np.ndarray:
+                  poses: list[list[pin.SE3]], platform: _PlatformPoses | None, p: ValidationParams,
+                  problems: list[str]) -> np.ndarray:
     """(waypoints, objects) bool: object placed (benchmark test) at that waypoint. Reports rule 5:
     every object grasped or placed (one problem per object and run of consecutive waypoints)."""
+    # The furniture's polygons once; a mobile robot's platform polygon at each waypoint's base
+    # configuration, built only when a resting object's test needs it. A match is looked up per object
+    # pose over the furniture and per object pose and base configuration over the platform: resting
+    # objects keep their pose bytes over many waypoints while the base moves (the waiter: 1 361
+    # support sets and 3 313 whole tests before, 4.8 + 7.8 s of a 24 s validation).
     fixed_supports = support_set({k: v for k, v in scene.support_surfaces().items() if k != ROBOT_PLATFORM})
     mobile = scene.robot.spec.platform_surface is not None
     placed = np.zeros((len(q), len(scene.object_ids)), dtype=bool)
-    known: dict[tuple, object] = {}  # resting objects keep their pose over many waypoints
+    on_fixed: dict[tuple, SupportMatch | None] = {}
+    on_platform: dict[tuple, SupportMatch | None] = {}
+    platforms: dict[bytes, object] = {}
     failing: dict[str, list[tuple[int, str]]] = {}
     object_ids = list(path.object_ids)
     for k, w in enumerate(path.waypoints):
         checkpoint()
-        supports = support_set(scene.support_surfaces(q[k])) if mobile else fixed_supports
         held, handle_name = w.held, w.state.handle
+        base_key = q[k][scene.base_q_indices].tobytes()
         for i, oid in enumerate(object_ids):
             if oid == held:  # grasped must hold; whether it is also placed matters to no rule
                 usable = {h.name: h for h in scene.handles(oid)}
@@ -252,10 +262,24 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
                     failing.setdefault(oid, []).append((k, f"held object {oid} is not grasped: the gripper is "
                                                            f"{error:.2e} (|log6|) from handle {handle_name}"))
                 continue
-            key = (i, raw[k, i].tobytes(), q[k][scene.base_q_indices].tobytes())
-            if key not in known:
-                known[key] = placement_error(scene.object_types[oid], poses[k][i], supports)
-            match = known[key]
+            # Placed on either suffices (the combined best match is placed then too), so the other
+            # test runs only when the first fails: for the message, the best match of both.
+            pose_key = (i, raw[k, i].tobytes())
+            match = on_fixed.get(pose_key)
+            if mobile and not (match is not None and match.placed):
+                key = pose_key + (base_key,)
+                if key not in on_platform:
+                    if base_key not in platforms:
+                        platforms[base_key] = support_set(
+                            {ROBOT_PLATFORM: [scene.robot.spec.platform_surface.in_frame(platform[k])]})
+                    on_platform[key] = placement_error(scene.object_types[oid], poses[k][i], platforms[base_key])
+                match = on_platform[key]
+                if match is None or not match.placed:
+                    if pose_key not in on_fixed:
+                        on_fixed[pose_key] = placement_error(scene.object_types[oid], poses[k][i], fixed_supports)
+                    match = _better(on_fixed[pose_key], match)
+            elif pose_key not in on_fixed:
+                match = on_fixed[pose_key] = placement_error(scene.object_types[oid], poses[k][i], fixed_supports)
             placed[k, i] = match is not None and match.placed
             if not placed[k, i]:
                 where = ("no face over any support" if match is None else
@@ -275,41 +299,68 @@ def _placed_flags(scene: Scene, path: ManipulationPath, q: np.ndarray, raw: np.n
     return placed
 
 
-def _check_placed_motion(scene: Scene, object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],
-                         q: np.ndarray, placed: np.ndarray, k: int, held: set, p: ValidationParams,
-                         problems: list[str]) -> None:
+def _better(furniture: SupportMatch | None, platform: SupportMatch | None) -> SupportMatch | None:
+    """`placement_error`'s answer over the furniture and the platform together, from its answers
+    over each: the first best of the matches in that order (the platform's polygon comes last)."""
+    if platform is None:
+        return furniture
+    if furniture is None:
+        return platform
+
+    def rank(m: SupportMatch) -> tuple:
+        return (not m.placed, m.band_violation, m.max_height_error)
+
+    return platform if rank(platform) < rank(furniture) else furniture
+
+
+class _PlatformPoses:
+    """The mobile robot's platform pose at each waypoint, computed once (rules 5 and 6 and the
+    segments' placements ask for it per object and segment)."""
+
+    def __init__(self, scene: Scene, q: np.ndarray):
+        self._scene = scene
+        self._q = q
+        self._poses: dict[int, pin.SE3] = {}
+
+    def __getitem__(self, k: int) -> pin.SE3:
+        pose = self._poses.get(k)
+        if pose is None:
+            pose = self._poses[k] = self._scene.platform_pose(self._q[k])
+        return pose
+
+
+def _check_placed_motion(object_ids: list[str], raw: np.ndarray, poses: list[list[pin.SE3]],
+                         platform: _PlatformPoses | None, placed: np.ndarray, k: int, held: set,
+                         p: ValidationParams, problems: list[str]) -> None:
     """Rule 6: an object placed at waypoints k and k+1, not held in either, does not move (objects on
     the mobile robot's platform: relative to the platform)."""
     for i, oid in enumerate(object_ids):
         if oid in held or not (placed[k, i] and placed[k + 1, i]) or np.array_equal(raw[k, i], raw[k + 1, i]):
             continue
         motion = _log6_norm(poses[k][i], poses[k + 1][i])
-        if motion > p.motion_tolerance and not _on_platform(scene, poses[k][i], poses[k + 1][i], q[k], q[k + 1],
+        if motion > p.motion_tolerance and not _on_platform(platform, poses[k][i], poses[k + 1][i], k,
                                                              p.motion_tolerance):
             problems.append(f"placed objects do not move: waypoints {k}-{k + 1}: placed object {oid} moves "
                             f"(|log6| {motion:.2e} > {p.motion_tolerance:g})")
 
 
-def _segment_placements(scene: Scene, object_ids: list[str], poses: list[list[pin.SE3]], q: np.ndarray, k: int,
-                        held: str | None, tol: float) -> dict[str, Placement]:
+def _segment_placements(object_ids: list[str], poses: list[list[pin.SE3]], platform: _PlatformPoses | None,
+                        k: int, held: str | None, tol: float) -> dict[str, Placement]:
     """Where each object is attached through the segment k -> k+1 (world, or the moving platform)."""
     placements = {}
     for i, oid in enumerate(object_ids):
         a, b = poses[k][i], poses[k + 1][i]
-        if oid != held and scene.robot.spec.platform_link is not None and _on_platform(
-                scene, a, b, q[k], q[k + 1], tol) and \
-                not np.allclose(a.homogeneous, b.homogeneous):
+        if oid != held and _on_platform(platform, a, b, k, tol) and not np.allclose(a.homogeneous, b.homogeneous):
             # Rides on the moving platform through this segment.
-            placements[oid] = Placement(ROBOT_PLATFORM, scene.platform_pose(q[k]).inverse() * a)
+            placements[oid] = Placement(ROBOT_PLATFORM, platform[k].inverse() * a)
         else:
             placements[oid] = Placement("", a)
     return placements
 
 
-def _on_platform(scene: Scene, a: pin.SE3, b: pin.SE3, q0: np.ndarray, q1: np.ndarray, tol: float) -> bool:
-    """A resting object on the mobile robot's platform moves with it: unmoved relative to the platform."""
-    if scene.robot.spec.platform_link is None:
+def _on_platform(platform: _PlatformPoses | None, a: pin.SE3, b: pin.SE3, k: int, tol: float) -> bool:
+    """A resting object on the mobile robot's platform moves with it: unmoved relative to the platform
+    between waypoints k and k+1."""
+    if platform is None:
         return False
-    ra = scene.platform_pose(q0).inverse() * a
-    rb = scene.platform_pose(q1).inverse() * b
-    return _log6_norm(ra, rb) <= tol
+    return _log6_norm(platform[k].inverse() * a, platform[k + 1].inverse() * b) <= tol
