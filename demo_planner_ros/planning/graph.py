@@ -12,8 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demo_planner_ros.geometry import se3_identity_error
 from demo_planner_ros.scene.collision import StateValidityChecker
 from demo_planner_ros.scene.scene import Grasp, Scene
+
+# A placement this close to the task's first or last one of its object is that start or goal: the
+# benchmark's SE3 precision (facts sheet 7.4, rule 2; `ValidationParams.se3_precision`).
+END_PRECISION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -123,6 +128,18 @@ class ConstraintGraph:
             # Same placement twice (no motion) would make the pick ambiguous; use the task order.
             return self.scene.task.sequence[j] if j < len(self.scene.task.sequence) else moved[0]
         return moved[0]
+
+    def placement_name(self, stage: int, object_id: str) -> str:
+        """What stage `stage`'s placement of `object_id` is to that object: its start placement,
+        its goal placement (the task's first and last, within END_PRECISION) or an intermediate
+        one. A stage of the chain holds every object, so stage 1 of a three-pick task is the
+        second object's start, not an intermediate placement of it."""
+        placement = self.scene.stages[stage][object_id]
+        ends = self.scene.task.object(object_id).placements
+        for word, end in (("start", ends[0]), ("goal", ends[-1])):
+            if end.support == placement.support and se3_identity_error(end.pose, placement.pose) <= END_PRECISION:
+                return f"{word} placement (stage {stage})"
+        return f"intermediate placement (stage {stage})"
 
     @property
     def start_state(self) -> State:

@@ -31,14 +31,6 @@ class ReachabilityParams:
     order: str = "handles_in_turn"
 
 
-def _stage_name(graph: ConstraintGraph, stage: int) -> str:
-    if stage == 0:
-        return "start placement (stage 0)"
-    if stage == graph.num_picks:
-        return f"goal placement (stage {stage})"
-    return f"intermediate placement (stage {stage})"
-
-
 def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
                           rng: np.random.Generator, params: ReachabilityParams, seed_q: np.ndarray,
                           termination: Termination | None = None, branch_of: np.ndarray | None = None,
@@ -86,13 +78,13 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
                 pending[state][1] = attempts + 1
     object_id = graph.picked_object(j)
     n = len(graph.grasps[j])
+    grasped_at, released_at = graph.placement_name(j, object_id), graph.placement_name(j + 1, object_id)
     if tried["grasp"] == 0:
-        why = f"cannot be grasped at its {_stage_name(graph, j)}"
+        why = f"cannot be grasped at its {grasped_at}"
     elif tried["release"] == 0:
-        why = f"cannot be released at its {_stage_name(graph, j + 1)}"
+        why = f"cannot be released at its {released_at}"
     else:
-        why = (f"has no handle that allows both the grasp at its {_stage_name(graph, j)} and the "
-               f"release at its {_stage_name(graph, j + 1)}")
+        why = f"has no handle that allows both the grasp at its {grasped_at} and the release at its {released_at}"
     return found, (f"object {object_id} {why}: no collision-free IK grasp found over its {n} handles "
                    f"({params.attempts} attempts per handle and end)")
 

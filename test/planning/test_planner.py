@@ -264,7 +264,7 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": ""}
     once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                 config=PlannerConfig().with_overrides(alone)))
-    assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
+    assert not once.success and "mustard_bottle cannot be grasped at its start placement (stage 1)" in once.message
     assert "rounds" not in once.message
     twice = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                  config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
@@ -388,7 +388,7 @@ def test_the_shorter_approaches_are_tried_for_a_pick_whose_first_reachability_ro
                                               "reachability.time_share": 0.0})
     refused = plan(PlanRequest(**request, config=without))
     assert not refused.success
-    assert "mustard_bottle cannot be released at its intermediate placement" in refused.message
+    assert "mustard_bottle cannot be released at its goal placement (stage 1)" in refused.message
 
 
 def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_fallback():
