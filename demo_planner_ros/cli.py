@@ -28,6 +28,9 @@ SUBCOMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None]
                      "import a GuidedTAMPBenchmark recording as a task + bag", a.add_import_gtamp_arguments),
     "sample-poses": ("demo_planner_ros.commands.sample_poses",
                      "sample robot base poses from which every placement is graspable", a.add_sample_poses_arguments),
+    "feasibility": ("demo_planner_ros.commands.feasibility",
+                    "whether each object's start and goal can be grasped from a base pose (a proof for those "
+                    "that cannot)", a.add_feasibility_arguments),
     "bench-collision": ("demo_planner_ros.commands.bench_collision",
                         "collision-check and IK speed per robot on shelf_3", a.add_bench_collision_arguments),
     "bench-planner": ("demo_planner_ros.commands.bench_planner", "planner benchmark table",

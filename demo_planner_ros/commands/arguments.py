@@ -187,6 +187,22 @@ def add_sample_poses_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true")
 
 
+def add_feasibility_arguments(parser: argparse.ArgumentParser) -> None:
+    count = number(1, integer=True)
+    parser.add_argument("--task", required=True, action="append", help="task name or YAML path (repeatable)")
+    parser.add_argument("--robot", required=True, action="append", help="robot name (repeatable)")
+    parser.add_argument("--poses", default="0-10", help="base pose ids, e.g. 0-10 or 0,2 (default 0-10; "
+                        "ids a robot does not have are skipped)")
+    parser.add_argument("--starts", type=count, default=256, help="IK descents per handle and end (default 256)")
+    parser.add_argument("--fits", type=count, default=8,
+                        help="least-squares fits per handle and end no descent reached (default 8)")
+    parser.add_argument("--models", choices=("exact", "planner"), default="exact",
+                        help="robot collision models: the benchmark's meshes (default) or the planner's hulls")
+    parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=0)
+    parser.add_argument("--out", default=None, help="append one JSON line per pose to this file")
+    parser.add_argument("--verbose", action="store_true", help="every end's handles, not only the failing ends'")
+
+
 def add_bench_collision_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="shelf_3")
     parser.add_argument("--robots", default="panda,ur5,iiwa")

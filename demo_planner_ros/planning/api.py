@@ -23,6 +23,7 @@ from typing import Any, Protocol
 from demo_planner_ros.baselines.hpp_settings import VARIANTS as HPP_VARIANTS, HppSettings
 from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams
+from demo_planner_ros.planning.feasibility import FeasibilityParams
 from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams, Step
 from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
 from demo_planner_ros.planning.reachability import REACHABILITY_ORDERS, ReachabilityParams
@@ -53,6 +54,7 @@ class PlannerConfig:
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)   # demonstration -> stages
     sampling: GuidedSamplingParams = field(default_factory=GuidedSamplingParams)   # demo_guided targets
     transitions: TransitionParams = field(default_factory=TransitionParams)
+    feasibility: FeasibilityParams = field(default_factory=FeasibilityParams)   # the proof run first
     reachability: ReachabilityParams = field(default_factory=ReachabilityParams)
     search: RrtParams = field(default_factory=RrtParams)
     shortcut: ShortcutParams = field(default_factory=ShortcutParams)
@@ -135,6 +137,8 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **dict.fromkeys(("sampling.rotation_sigma", "sampling.retry_rotation_sigma", "sampling.transit_rotation_sigma"),
                     (0.0, math.pi, False)),
     "reachability.attempts": (1, math.inf, False),
+    "feasibility.quick_starts": (1, math.inf, False),
+    "feasibility.quick_fits": (0, math.inf, False),
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "reachability.order": REACHABILITY_ORDERS,

@@ -11,6 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
+from demo_planner_ros.planning.feasibility import quick_check
 from demo_planner_ros.planning.graph import ConstraintGraph
 from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
                                             shortcut, validated_samples)
@@ -24,6 +25,10 @@ from demo_planner_ros.planning.transitions import TransitionSampler
 from demo_planner_ros.planning.validation import ValidationParams, validate_path
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
+
+
+# The quick feasibility check's random stream, apart from the search's (np.random.default_rng([seed, this])).
+FEASIBILITY_STREAM = 31
 
 
 def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanRequest,
@@ -57,6 +62,13 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     validation = config.validation
 
     infeasible = rrt.check_start_goal()
+    feasibility_s = 0.0
+    if infeasible is None and config.feasibility.check:
+        # On its own random stream and IK: where it passes, the search is the one it was without it.
+        started = termination.elapsed()
+        infeasible = quick_check(scene, problem.picks, InverseKinematics(robot, config.ik),
+                                 np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
+        feasibility_s = termination.elapsed() - started
     if infeasible is None:
         infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination)
     reachability_ik_s = ik.stats.seconds
@@ -104,11 +116,12 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     solvers = [ik] + [x for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x]
     ik_calls = sum(x.stats.calls for x in solvers)
     outcome.profile = {"collision_s": collision_s, "ik_s": ik_s,
-                       "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s),
+                       "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s - feasibility_s),
                        "ik_calls": float(ik_calls), **ik_split,
                        "ik_memo_hits": float(sum(x.stats.memo_hits for x in solvers)),
                        "transition_samples": float(transitions.attempts),
-                       "transition_successes": float(transitions.successes), "validation_s": validation_s}
+                       "transition_successes": float(transitions.successes), "validation_s": validation_s,
+                       "feasibility_s": feasibility_s}
     return outcome
 
 

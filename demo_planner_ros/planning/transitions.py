@@ -155,25 +155,35 @@ class TransitionSampler:
     def _pregrasp(self, contact: pin.SE3, distance: float, shares: tuple[float, ...], q_contact: np.ndarray,
                   in_placement, rng: np.random.Generator, frozen: np.ndarray | None) -> np.ndarray | None:
         """The backed-off configuration of the first approach share that is reachable and free."""
-        backed_off = (contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0]))
-                      for share in shares)
-        return self._first_free(backed_off, q_contact, in_placement, rng, frozen, towards_contact=True)
+        return first_free(self.ik, backed_off(contact, distance, shares), q_contact, in_placement, rng, frozen,
+                          self.resolution, towards_contact=True)
 
     def _lift(self, contact: pin.SE3, q_contact: np.ndarray, in_grasp, rng: np.random.Generator,
               frozen: np.ndarray | None) -> np.ndarray | None:
         """The lifted configuration of the first lift height that is reachable and collision-free."""
-        lifted = (pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact for height in self.params.lift_heights)
-        return self._first_free(lifted, q_contact, in_grasp, rng, frozen, towards_contact=False)
+        return first_free(self.ik, lifted(contact, self.params.lift_heights), q_contact, in_grasp, rng, frozen,
+                          self.resolution, towards_contact=False)
 
-    def _first_free(self, targets, q_contact: np.ndarray, checker, rng: np.random.Generator,
-                    frozen: np.ndarray | None, towards_contact: bool) -> np.ndarray | None:
-        """IK from the contact configuration onto the first of `targets` that is reachable and whose
-        straight segment to (towards_contact) or from the contact configuration is collision-free."""
-        for target in targets:
-            q = self.ik.solve(target, rng, seed_q=q_contact, restarts=0, accept=checker.is_valid, frozen=frozen)
-            if q is None:
-                continue
-            segment = (q, q_contact) if towards_contact else (q_contact, q)
-            if checker.segment_valid(*segment, self.resolution):
-                return q
-        return None
+
+def backed_off(contact: pin.SE3, distance: float, shares: tuple[float, ...]):
+    """Gripper poses backed off from `contact` along its approach axis by each share of `distance`."""
+    return (contact * pin.SE3(np.eye(3), np.array([-share * distance, 0.0, 0.0])) for share in shares)
+
+
+def lifted(contact: pin.SE3, heights: tuple[float, ...]):
+    """Gripper poses raised from `contact` by each height (world z: the supports are level)."""
+    return (pin.SE3(np.eye(3), np.array([0.0, 0.0, height])) * contact for height in heights)
+
+
+def first_free(ik: InverseKinematics, targets, q_contact: np.ndarray, checker, rng: np.random.Generator,
+               frozen: np.ndarray | None, resolution: float, towards_contact: bool) -> np.ndarray | None:
+    """IK from the contact configuration onto the first of `targets` that is reachable and whose
+    straight segment to (towards_contact) or from the contact configuration is collision-free."""
+    for target in targets:
+        q = ik.solve(target, rng, seed_q=q_contact, restarts=0, accept=checker.is_valid, frozen=frozen)
+        if q is None:
+            continue
+        segment = (q, q_contact) if towards_contact else (q_contact, q)
+        if checker.segment_valid(*segment, resolution):
+            return q
+    return None

@@ -261,16 +261,19 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     are out of reach. One round of attempts alone gives up at once, and with no time share the round
     with the shorter approaches is the only other; by default the check goes on for a quarter of the
     time limit, then names the object, the placement and the rounds."""
-    alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": ""}
+    # Without the quick feasibility check, which refuses this pose before the search (test_feasibility.py).
+    unchecked = {"feasibility.check": "false"}
+    alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": "", **unchecked}
     once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                 config=PlannerConfig().with_overrides(alone)))
     assert not once.success and "mustard_bottle cannot be grasped at its start placement (stage 1)" in once.message
     assert "rounds" not in once.message
     twice = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
-                 config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
+                 config=PlannerConfig().with_overrides({"reachability_time_share": 0.0, **unchecked})))
     assert not twice.success and "in 2 rounds" in twice.message
     # A 5 s budget: a round takes 0.5-1.5 s here, so a loaded machine still runs several.
-    retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
+    retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
+                   config=PlannerConfig().with_overrides(unchecked)))
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
     assert "rounds" in retried.message and 5.0 <= retried.planning_time < 20.0
 

@@ -1,0 +1,95 @@
+"""`demo-planner feasibility`: per task, robot and base pose, whether each moved object's start and
+goal placement can be grasped at all, collision-free, through some handle (`planning.feasibility`),
+with every handle's verdict and the best miss."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from demo_planner_ros.benchmark.runner import parse_int_set
+from demo_planner_ros.planning.api import PlannerConfig
+from demo_planner_ros.planning.feasibility import (
+    FeasibilitySearch,
+    moved_objects,
+    planner_approach,
+    pose_feasibility,
+    quick_check,
+)
+from demo_planner_ros.scene.ik import InverseKinematics
+from demo_planner_ros.scene.robots import load_robot, robot_spec
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import load_task
+
+
+def pose_record(task_name: str, robot: str, pose: int, args: argparse.Namespace) -> dict:
+    config = PlannerConfig()
+    scene = Scene(load_task(task_name), robot, pose)
+    if args.models == "exact":
+        # The benchmark's robot models: the UR5's non-convex link meshes as meshes, not as the hulls
+        # the planner's checks use (the kinematics, the hand and every other robot are the same).
+        scene.robot = load_robot(robot, scene.robot.base_pose, exact_meshes=True)
+    rng = np.random.default_rng(args.seed)
+    ik = InverseKinematics(scene.robot, config.ik)
+    search = FeasibilitySearch(scene, ik, rng, planner_approach(scene, ik, rng, config.transitions,
+                                                                 config.search.resolution))
+    verdict = pose_feasibility(search, args.starts, args.fits)
+    quick = quick_check(Scene(load_task(task_name), robot, pose), moved_objects(scene), InverseKinematics(
+        scene.robot, config.ik), np.random.default_rng(args.seed), config.feasibility)
+    return {
+        "task": task_name, "robot": robot, "pose": pose, "verdict": verdict.verdict, "reason": verdict.reason(),
+        "planner_quick_check": quick or "passes",
+        "shared_handles": {oid: verdict.shared_handles(oid) for oid in moved_objects(scene)},
+        "ends": [{"object": e.object_id, "end": e.end, "verdict": e.verdict,
+                  "best": e.best.describe() if e.best else "",
+                  "handles": [{"handle": h.handle, "kind": h.kind, "text": h.describe(), "reached": h.reached,
+                               "free_contacts": h.free_contacts, "approach": h.approach,
+                               "miss_mm": round(h.miss_m * 1000, 1) if np.isfinite(h.miss_m) else None,
+                               "miss_deg": round(float(np.rad2deg(h.miss_rad)), 1)
+                               if np.isfinite(h.miss_rad) else None}
+                              for h in e.handles]}
+                 for e in verdict.ends],
+        "starts": args.starts, "fits": args.fits, "models": args.models, "seed": args.seed,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    out = None
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        out = Path(args.out).open("a")
+    rows = []
+    try:
+        for task_name in args.task:
+            task = load_task(task_name)
+            for robot in args.robot:
+                name = robot_spec(robot).name
+                count = len(task.base_poses(name))
+                for pose in [p for p in parse_int_set(args.poses) if p < count]:
+                    record = pose_record(task_name, name, pose, args)
+                    rows.append(record)
+                    if out is not None:
+                        out.write(json.dumps(record) + "\n")
+                        out.flush()
+                    _print_record(record, args.verbose)
+    finally:
+        if out is not None:
+            out.close()
+    return 0
+
+
+def _print_record(record: dict, verbose: bool) -> None:
+    print(f"{record['task']} {record['robot']} pose {record['pose']}: {record['verdict']}"
+          + (f": {record['reason']}" if record["reason"] else ""), flush=True)
+    shared = "; ".join(f"{oid} {', '.join(h) or 'none (regrasp)'}" for oid, h in record["shared_handles"].items())
+    print(f"    one handle at start and goal: {shared}")
+    if record["planner_quick_check"] != "passes":
+        print(f"    planner's quick check refuses: {record['planner_quick_check']}")
+    for end in record["ends"]:
+        if verbose or end["verdict"] != "graspable":
+            print(f"    {end['object']} {end['end']}: {end['verdict']}")
+            for h in end["handles"]:
+                print(f"        {h['text']}")
