@@ -106,7 +106,11 @@ class StateValidityChecker:
 
     def __init__(self, robot_model: pin.Model, robot_collision: pin.GeometryModel,
                  base_geometry_ids: tuple[int, ...],
-                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]]):
+                 furniture: list[BodyGeometry], objects: dict[str, tuple[BodyGeometry, Attachment]],
+                 exact_robot_collision: pin.GeometryModel | None = None):
+        """exact_robot_collision: the robot's exact meshes where `robot_collision` has convex hulls
+        of non-convex ones. A configuration the hulls find in collision is then decided by the
+        meshes (the benchmark's models); one they find free is free (a hull contains its mesh)."""
         self.model = robot_model
         gm = pin.GeometryModel()
         for g in robot_collision.geometryObjects:
@@ -181,6 +185,10 @@ class StateValidityChecker:
         self.seconds = 0.0
         self.checks = 0
         self.static_collisions = self._check_static(static_pairs)
+        self.exact = None
+        if exact_robot_collision is not None:
+            self.exact = StateValidityChecker(robot_model, exact_robot_collision, base_geometry_ids, furniture, objects)
+            self.static_collisions = self.exact.static_collisions
 
     def _check_static(self, static_pairs: list[tuple[int, int]]) -> list[tuple[str, str]]:
         """World-fixed pairs in collision (constant over the state: one check)."""
@@ -209,6 +217,8 @@ class StateValidityChecker:
 
     def collisions(self, q: np.ndarray) -> list[tuple[str, str]]:
         """Every colliding pair at q, by geometry name (for error messages and `validate`)."""
+        if self.exact is not None:
+            return self.exact.collisions(q)
         pin.computeCollisions(self.model, self.data, self.geometry_model, self.geometry_data, q, False)
         names = [g.name for g in self.geometry_model.geometryObjects]
         out = list(self.static_collisions)
@@ -243,10 +253,13 @@ class StateValidityChecker:
             return 0
         manager = self._broad_phase()
         model, data = self.model, self.data
+        exact = self.exact
+        exact_manager = exact._broad_phase() if exact is not None else None
         started = time.perf_counter()
         try:
             for k, q in enumerate(samples):
-                if pin.computeCollisions(model, data, manager, q, True):
+                if pin.computeCollisions(model, data, manager, q, True) and (
+                        exact is None or pin.computeCollisions(model, exact.data, exact_manager, q, True)):
                     self.checks += k + 1
                     return k
             self.checks += len(samples)

@@ -16,6 +16,14 @@ from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateVali
 from demo_planner_ros.scene.furniture import make_furniture, robot_base_box
 from demo_planner_ros.scene.objects import object_type, usable_handles
 from demo_planner_ros.scene.robots import Robot, load_robot
+
+# Robots whose link meshes are not convex: their checks use the hulls first and the meshes where a
+# hull collides (StateValidityChecker's exact_robot_collision). The UR5's upper arm hull reaches
+# over the shelf top where its mesh does not: gtamp_shelf_2 pose 0's only grasp of the standing
+# mustard bottle (handleXmy) collides by the hulls at every one of 36 IK solutions found, and is free
+# by the meshes (`demo-planner feasibility --models planner|exact` before this change). Random
+# configurations there: 26 us a check by the hulls, 73 us by the meshes alone.
+EXACT_MESH_ROBOTS = ("ur5",)
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType
 
@@ -40,6 +48,8 @@ class Scene:
                             f"(robot {robot_name} has {len(poses)} poses: 0..{len(poses) - 1})")
         self.robot_pose_id = robot_pose_id
         self.robot: Robot = load_robot(robot_name, poses[robot_pose_id])
+        self._exact_collision = (load_robot(robot_name, poses[robot_pose_id], exact_meshes=True).collision_model
+                                 if self.robot.spec.name in EXACT_MESH_ROBOTS else None)
         if robot_name in task.robot_start_q:
             self._start_q = np.array(task.robot_start_q[robot_name], dtype=float)
         else:
@@ -175,4 +185,4 @@ class Scene:
                 objects[oid] = (self._object_bodies[oid], self._attachment(placement))
         return StateValidityChecker(
             self.robot.model, self.robot.collision_model, self.robot.base_geometry_ids,
-            self._furniture_bodies, objects)
+            self._furniture_bodies, objects, self._exact_collision)

@@ -10,6 +10,7 @@ import numpy as np
 from demo_planner_ros.cli import main as cli_main
 from demo_planner_ros.planning.api import PlannerConfig, PlanRequest, plan
 from demo_planner_ros.planning.feasibility import FeasibilityParams, FeasibilitySearch, quick_check
+from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateValidityChecker
 from demo_planner_ros.scene.ik import InverseKinematics
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
@@ -71,3 +72,25 @@ def test_the_feasibility_command_prints_and_records_each_pose_verdict(tmp_path, 
     assert records[0]["planner_quick_check"].startswith("the start placement of mustard_bottle")
     start = next(e for e in records[0]["ends"] if e["object"] == "mustard_bottle" and e["end"] == "start")
     assert {h["kind"] for h in start["handles"]} <= {"out of reach", "hand in collision"}
+
+
+def test_ur5_pose_0_grasps_the_standing_mustard_bottle_by_its_meshes_where_its_hulls_hit_the_shelf():
+    """gtamp_shelf_2, the benchmark's UR5 pose 0: the reachability check refused the bottle's start
+    because the convex hull of the UR5's upper arm reaches into the shelf top at every grasp through
+    handleXmy; the arm's mesh (the benchmark's model) does not. The scene's checks now let the
+    meshes decide where a hull collides."""
+    scene = Scene(load_task("gtamp_shelf_2"), "ur5", 0)
+    search = FeasibilitySearch(scene, InverseKinematics(scene.robot), np.random.default_rng(0))
+    reach = {h.handle: h for h in search.end("mustard_bottle", "start", starts=64, fits=1).handles}["handleXmy"]
+    assert reach.free
+    placement = scene.task.object("mustard_bottle").placements[0]
+    checker = scene.checker_for({"mustard_bottle": placement})
+    assert checker.exact is not None and checker.is_valid(reach.q) and not checker.collisions(reach.q)
+    robot = scene.robot
+    hulls = StateValidityChecker(robot.model, robot.collision_model, robot.base_geometry_ids,
+                                 [BodyGeometry(p.name, p.shapes, p.robot_ignored) for p in scene.furniture],
+                                 {"mustard_bottle": (BodyGeometry("mustard_bottle",
+                                                                  scene.object_types["mustard_bottle"].shapes),
+                                                     Attachment(0, placement.pose))})
+    assert not hulls.is_valid(reach.q)
+    assert ("upper_arm_link_0", "shelf/top_desk") in hulls.collisions(reach.q)
