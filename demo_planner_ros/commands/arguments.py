@@ -197,7 +197,8 @@ def add_feasibility_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fits", type=count, default=8,
                         help="least-squares fits per handle and end no descent reached (default 8)")
     parser.add_argument("--models", choices=("exact", "planner"), default="exact",
-                        help="robot collision models: the benchmark's meshes (default) or the planner's hulls")
+                        help="robot collision models: the benchmark's (the UR5's meshes decide where their hulls "
+                             "collide; default) or the hulls alone, the planner's first check")
     parser.add_argument("--seed", type=number(0, 2 ** 32 - 1, integer=True), default=0)
     parser.add_argument("--out", default=None, help="append one JSON line per pose to this file")
     parser.add_argument("--verbose", action="store_true", help="every end's handles, not only the failing ends'")

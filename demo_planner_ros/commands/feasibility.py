@@ -20,7 +20,7 @@ from demo_planner_ros.planning.feasibility import (
     quick_check,
 )
 from demo_planner_ros.scene.ik import InverseKinematics
-from demo_planner_ros.scene.robots import load_robot, robot_spec
+from demo_planner_ros.scene.robots import robot_spec
 from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import load_task
 
@@ -29,9 +29,7 @@ def pose_record(task_name: str, robot: str, pose: int, args: argparse.Namespace)
     config = PlannerConfig()
     scene = Scene(load_task(task_name), robot, pose)
     if args.models == "exact":
-        # The benchmark's robot models: the UR5's non-convex link meshes as meshes, not as the hulls
-        # the planner's checks use (the kinematics, the hand and every other robot are the same).
-        scene.robot = load_robot(robot, scene.robot.base_pose, exact_meshes=True)
+        scene.use_meshes()     # the benchmark's robot models: the UR5's meshes decide where its hulls collide
     rng = np.random.default_rng(args.seed)
     ik = InverseKinematics(scene.robot, config.ik)
     search = FeasibilitySearch(scene, ik, rng, planner_approach(scene, ik, rng, config.transitions,

@@ -70,7 +70,8 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
                                  np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
         feasibility_s = termination.elapsed() - started
     if infeasible is None:
-        infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination)
+        infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination,
+                                        refine=scene.use_meshes)
     reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None

@@ -121,6 +121,7 @@ def validate_path(path: ManipulationPath | str | Path, params: ValidationParams 
     problems = report.problems
     task_obj = task if isinstance(task, Task) else load_task(task or path.task)
     scene = Scene(task_obj, path.robot, path.robot_pose_id)
+    scene.use_meshes()      # the benchmark's robot models: where a hull collides, the mesh decides
     model = scene.robot.model
     names = [model.names[j] for j in range(1, model.njoints)]
     if names != list(path.joint_names):

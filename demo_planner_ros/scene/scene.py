@@ -16,16 +16,18 @@ from demo_planner_ros.scene.collision import Attachment, BodyGeometry, StateVali
 from demo_planner_ros.scene.furniture import make_furniture, robot_base_box
 from demo_planner_ros.scene.objects import object_type, usable_handles
 from demo_planner_ros.scene.robots import Robot, load_robot
-
-# Robots whose link meshes are not convex: their checks use the hulls first and the meshes where a
-# hull collides (StateValidityChecker's exact_robot_collision). The UR5's upper arm hull reaches
-# over the shelf top where its mesh does not: gtamp_shelf_2 pose 0's only grasp of the standing
-# mustard bottle (handleXmy) collides by the hulls at every one of 36 IK solutions found, and is free
-# by the meshes (`demo-planner feasibility --models planner|exact` before this change). Random
-# configurations there: 26 us a check by the hulls, 73 us by the meshes alone.
-EXACT_MESH_ROBOTS = ("ur5",)
 from demo_planner_ros.scene.task import ROBOT_PLATFORM, Placement, Task, TaskError
 from demo_planner_ros.scene.types import ContactSurface, FurniturePiece, Handle, ObjectType
+
+# Robots whose link meshes are not convex: their checks use the hulls, and with
+# `Scene.use_meshes` the meshes decide where a hull collides (StateValidityChecker's
+# exact_robot_collision). The UR5's upper arm hull reaches over the shelf top where its mesh does
+# not: gtamp_shelf_2 pose 0's only start grasp of the standing mustard bottle (handleXmy) collides
+# by the hulls at all 36 IK solutions found, and is free by the meshes. Random configurations
+# there: 26 us a check by the hulls, 82 us with the meshes deciding; gtamp_shelf_1 UR5 poses 1-2,
+# seeds 1-2: planning 1.4-1.8x as long with them, so the planner asks for them only where the
+# hulls leave a pick without a grasp.
+EXACT_MESH_ROBOTS = ("ur5",)
 
 
 @dataclass(frozen=True)
@@ -48,8 +50,7 @@ class Scene:
                             f"(robot {robot_name} has {len(poses)} poses: 0..{len(poses) - 1})")
         self.robot_pose_id = robot_pose_id
         self.robot: Robot = load_robot(robot_name, poses[robot_pose_id])
-        self._exact_collision = (load_robot(robot_name, poses[robot_pose_id], exact_meshes=True).collision_model
-                                 if self.robot.spec.name in EXACT_MESH_ROBOTS else None)
+        self._exact_collision: pin.GeometryModel | None = None
         if robot_name in task.robot_start_q:
             self._start_q = np.array(task.robot_start_q[robot_name], dtype=float)
         else:
@@ -140,6 +141,16 @@ class Scene:
         if grasp is not None:
             out[grasp.object_id] = self.held_object_pose(q, grasp.handle)
         return out
+
+    def use_meshes(self) -> bool:
+        """From now on, the robot's meshes decide where the hull of a non-convex link collides
+        (EXACT_MESH_ROBOTS; the checkers are rebuilt). False when that changes nothing."""
+        if self._exact_collision is not None or self.robot.spec.name not in EXACT_MESH_ROBOTS:
+            return False
+        exact = load_robot(self.robot.spec.name, self.robot.base_pose, exact_meshes=True)
+        self._exact_collision = exact.collision_model
+        self._checkers.clear()
+        return True
 
     def set_stages(self, stages: list[dict[str, Placement]]) -> None:
         """Replace the task's placement stages (e.g. by those a demonstration's segmentation found)."""

@@ -77,9 +77,10 @@ def test_the_feasibility_command_prints_and_records_each_pose_verdict(tmp_path, 
 def test_ur5_pose_0_grasps_the_standing_mustard_bottle_by_its_meshes_where_its_hulls_hit_the_shelf():
     """gtamp_shelf_2, the benchmark's UR5 pose 0: the reachability check refused the bottle's start
     because the convex hull of the UR5's upper arm reaches into the shelf top at every grasp through
-    handleXmy; the arm's mesh (the benchmark's model) does not. The scene's checks now let the
-    meshes decide where a hull collides."""
+    handleXmy; the arm's mesh (the benchmark's model) does not. Where the hulls leave a pick without
+    a grasp, the planner lets the meshes decide where a hull collides (`Scene.use_meshes`)."""
     scene = Scene(load_task("gtamp_shelf_2"), "ur5", 0)
+    assert scene.use_meshes() and not scene.use_meshes()
     search = FeasibilitySearch(scene, InverseKinematics(scene.robot), np.random.default_rng(0))
     reach = {h.handle: h for h in search.end("mustard_bottle", "start", starts=64, fits=1).handles}["handleXmy"]
     assert reach.free
