@@ -60,6 +60,7 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
         spec, success=outcome.success, planning_time=outcome.planning_time, iterations=outcome.iterations,
         path_length=outcome.path_length, num_grasps=outcome.num_grasps, message=outcome.message,
         num_trees=outcome.num_trees, wall_time=round(wall, 3), warnings=list(outcome.warnings),
+        departures=[d.to_json() for d in outcome.departures],
         profile={k: round(float(v), 4) for k, v in outcome.profile.items()})
 
 

@@ -3,7 +3,8 @@ results.jsonl per run).
 
 A record has exactly the keys of `RECORD_KEYS`, plus optional extras (`status`, `wall_time`,
 `num_trees`, `profile`, `params`, `max_time`, `warnings`: what the planner warned of, e.g. a
-demonstration's resting object that moved, or edges the fine check made it replan...). Readers must
+demonstration's resting object that moved, or edges the fine check made it replan..., `departures`:
+the placements of the planner's own, `api.PlanOutcome.departures`). Readers must
 tolerate a truncated last line: a sweep killed while writing leaves one.
 """
 

@@ -32,6 +32,8 @@ def print_summary(outcome) -> None:
               f"{len(outcome.trajectory.points)} points")
         for s in outcome.trajectory.steps:
             print(f"    {s.action:<9} {s.object_id or '-':<16} {s.handle or '-':<14} points {s.first}-{s.last}")
+    for d in outcome.departures:
+        print(f"  departure from the demonstration: {d.text()}")
     for w in outcome.warnings:
         print(f"  warning: {w}")
 

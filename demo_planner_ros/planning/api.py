@@ -25,6 +25,7 @@ from demo_planner_ros.demonstration.model import Demonstration
 from demo_planner_ros.demonstration.segmentation import SegmentationParams
 from demo_planner_ros.planning.feasibility import FeasibilityParams
 from demo_planner_ros.planning.path import ManipulationPath, ShortcutParams, Step
+from demo_planner_ros.planning.placements import Departure, PlacementParams
 from demo_planner_ros.planning.problem import DemonstrationProblem, build_problem, load_demonstration
 from demo_planner_ros.planning.reachability import REACHABILITY_ORDERS, ReachabilityParams
 from demo_planner_ros.planning.rrt import RrtParams, SearchProgress
@@ -55,6 +56,7 @@ class PlannerConfig:
     sampling: GuidedSamplingParams = field(default_factory=GuidedSamplingParams)   # demo_guided targets
     transitions: TransitionParams = field(default_factory=TransitionParams)
     feasibility: FeasibilityParams = field(default_factory=FeasibilityParams)   # the proof run first
+    placements: PlacementParams = field(default_factory=PlacementParams)         # the robot's own placements
     reachability: ReachabilityParams = field(default_factory=ReachabilityParams)
     search: RrtParams = field(default_factory=RrtParams)
     shortcut: ShortcutParams = field(default_factory=ShortcutParams)
@@ -139,6 +141,8 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "reachability.attempts": (1, math.inf, False),
     "feasibility.quick_starts": (1, math.inf, False),
     "feasibility.quick_fits": (0, math.inf, False),
+    **dict.fromkeys(("placements.candidates", "placements.starts"), (1, math.inf, False)),
+    "placements.radius": _POSITIVE,
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "reachability.order": REACHABILITY_ORDERS,
@@ -287,6 +291,8 @@ class PlanOutcome:
     steps: list[Step] = field(default_factory=list)        # over the path's waypoints
     profile: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    # Placements of the planner's own, where the demonstration's could not be done (placements.adapt).
+    departures: list[Departure] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready fields (no path)."""
@@ -297,7 +303,8 @@ class PlanOutcome:
                 "num_grasps": self.num_grasps, "num_trees": self.num_trees,
                 "trajectory_duration": round(self.trajectory.duration, 3) if self.trajectory else 0.0,
                 "steps": [s.to_json() for s in self.steps],
-                "profile": {k: round(v, 4) for k, v in self.profile.items()}, "warnings": self.warnings}
+                "profile": {k: round(v, 4) for k, v in self.profile.items()}, "warnings": self.warnings,
+                "departures": [d.to_json() for d in self.departures]}
 
 
 # ---------------------------------------------------------------------------------------- registry

@@ -178,9 +178,9 @@ class FeasibilitySearch:
     """The search of one scene: IK on the scene's robot, checkers with one object each."""
 
     def __init__(self, scene: Scene, ik: InverseKinematics, rng: np.random.Generator,
-                 approach: Callable[[Handle, pin.SE3, np.ndarray, Placement, str], bool] | None = None):
-        """approach(handle, contact pose, contact q, placement, object id): whether the planner's
-        pre-grasp and lift exist from that contact (None: the contact alone is asked for)."""
+                 approach: Callable[[Handle, pin.SE3, np.ndarray, dict[str, Placement], str], bool] | None = None):
+        """approach(handle, contact pose, contact q, resting placements, object id): whether the
+        planner's pre-grasp and lift exist from that contact (None: the contact alone is asked for)."""
         self.scene = scene
         self.ik = ik
         self.rng = rng
@@ -192,20 +192,28 @@ class FeasibilitySearch:
         self._active = arm if scene.base_q_indices.size == 0 else np.union1d(arm, scene.base_q_indices)
 
     def end(self, object_id: str, end: str, starts: int, fits: int, stop_at_first: bool = False) -> EndVerdict:
-        """Every usable handle of the object at that end (`stop_at_first`: until one is free).
+        """Every usable handle of the object at that end (`stop_at_first`: until one is free)."""
+        placement = end_placement(self.scene, object_id, end)
+        return self.at(object_id, end, {object_id: placement}, starts, fits, stop_at_first)
+
+    def at(self, object_id: str, end: str, placements: dict[str, Placement], starts: int, fits: int,
+           stop_at_first: bool = False, handles: set[str] | None = None) -> EndVerdict:
+        """The object's handles (those named in `handles`, or all) at `placements[object_id]`, the
+        other objects of `placements` resting where it says.
 
         IK descents on every handle come first; the least-squares fits, which cost more, only for
         the handles no descent reached, and with `stop_at_first` only when no handle is free yet."""
-        placement = end_placement(self.scene, object_id, end)
-        checker = self.scene.checker_for({object_id: placement})
+        placement = placements[object_id]
+        checker = self.scene.checker_for(placements)
         pose = self.scene.object_pose(placement)
         verdict = EndVerdict(object_id, end, [])
+        chosen = [h for h in self.scene.handles(object_id) if handles is None or h.name in handles]
         judge = {}
-        for handle in self.scene.handles(object_id):
+        for handle in chosen:
             target = pose * handle.placement
             reach = HandleReach(handle.name, starts)
             judge[handle.name] = (lambda q, r=reach, h=handle, t=target:
-                                  self._judge(r, q, checker, h, t, placement, object_id))
+                                  self._judge(r, q, checker, h, t, placements, object_id))
             verdict.handles.append(reach)
             for _ in range(starts):
                 q = self.ik.solve(target, self.rng, restarts=0)
@@ -213,8 +221,8 @@ class FeasibilitySearch:
                     break
             if stop_at_first and reach.free:
                 return verdict
-        for handle, reach in zip(self.scene.handles(object_id), verdict.handles):
-            if reach.reached:
+        for handle, reach in zip(chosen, verdict.handles):
+            if reach.reached or not fits:
                 continue
             for _ in range(fits):
                 q = self._fit(pose * handle.placement, reach)
@@ -225,7 +233,7 @@ class FeasibilitySearch:
         return verdict
 
     def _judge(self, out: HandleReach, q: np.ndarray, checker: StateValidityChecker, handle: Handle,
-               target: pin.SE3, placement: Placement, object_id: str) -> bool:
+               target: pin.SE3, placements: dict[str, Placement], object_id: str) -> bool:
         """Record a configuration that reached the handle; True when it is the witness sought."""
         out.reached += 1
         out.miss_m, out.miss_rad = 0.0, 0.0
@@ -244,7 +252,7 @@ class FeasibilitySearch:
         if self.approach is None:
             return True
         # The planner also needs a pre-grasp and a lift: the search goes on for a contact that has them.
-        ok = self.approach(handle, target, q, placement, object_id)
+        ok = self.approach(handle, target, q, placements, object_id)
         out.approach = bool(out.approach) or ok
         if ok:
             out.q = q
@@ -310,18 +318,19 @@ def quick_check(scene: Scene, picks: list[str], ik: InverseKinematics, rng: np.r
 
 
 def planner_approach(scene: Scene, ik: InverseKinematics, rng: np.random.Generator, params: TransitionParams,
-                     resolution: float) -> Callable[[Handle, pin.SE3, np.ndarray, Placement, str], bool]:
+                     resolution: float) -> Callable[[Handle, pin.SE3, np.ndarray, dict[str, Placement], str], bool]:
     """`FeasibilitySearch`'s approach test with the planner's variations: a pre-grasp at any of its
     approach shares (the fallback ones included) and a lift at any of its heights, each with a free
-    straight segment to the contact (`transitions.first_free`), against the same lone object."""
-    def approach(handle: Handle, contact: pin.SE3, q: np.ndarray, placement: Placement, object_id: str) -> bool:
-        in_placement = scene.checker_for({object_id: placement})
+    straight segment to the contact (`transitions.first_free`), among the same resting objects."""
+    def approach(handle: Handle, contact: pin.SE3, q: np.ndarray, placements: dict[str, Placement],
+                 object_id: str) -> bool:
+        in_placement = scene.checker_for(placements)
         shares = params.approach_shares + params.fallback_approach_shares
         distance = handle.clearance + params.approach_margin
         if first_free(ik, backed_off(contact, distance, shares), q, in_placement, rng, None, resolution,
                       towards_contact=True) is None:
             return False
-        in_grasp = scene.checker_for({object_id: placement}, Grasp(object_id, handle))
+        in_grasp = scene.checker_for(placements, Grasp(object_id, handle))
         return first_free(ik, lifted(contact, params.lift_heights), q, in_grasp, rng, None, resolution,
                           towards_contact=False) is not None
     return approach

@@ -7,12 +7,14 @@ them through `api.plan`, which registers them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
-from demo_planner_ros.planning.feasibility import quick_check
+from demo_planner_ros.planning.feasibility import FeasibilitySearch, planner_approach, quick_check
 from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.placements import regrasp
 from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
                                             shortcut, validated_samples)
 from demo_planner_ros.planning.problem import DemonstrationProblem
@@ -29,6 +31,7 @@ from demo_planner_ros.scene.scene import Scene
 
 # The quick feasibility check's random stream, apart from the search's (np.random.default_rng([seed, this])).
 FEASIBILITY_STREAM = 31
+PLACEMENT_STREAM = 32     # the regrasp chooser's
 
 
 def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanRequest,
@@ -37,31 +40,50 @@ def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanReq
     return plan_problem(problem, planner, request.seed, termination, request.config, request.progress)
 
 
+@dataclass
+class _Search:
+    """The search's parts for one problem (rebuilt when a regrasp adds a placement stage)."""
+
+    graph: ConstraintGraph
+    ik: InverseKinematics
+    transitions: TransitionSampler
+    sampler: UniformSampler | DemonstrationGuidedSampler
+    rrt: MultiTreeRRT
+
+    @classmethod
+    def build(cls, problem: DemonstrationProblem, planner: PlannerEntry, config: PlannerConfig,
+              rng: np.random.Generator) -> _Search:
+        scene = problem.scene
+        graph = ConstraintGraph(scene, problem.picks)
+        robot = scene.robot
+        ik = InverseKinematics(robot, config.ik)
+        q_start = scene.start_configuration()
+        uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
+        guided = planner.guided_sampling
+        transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
+        if guided:
+            # A mobile robot's contacts on its tray move with its base: a line between where they are at
+            # the start is no guide, so the transit targets are for fixed arms.
+            paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
+                     if scene.base_q_indices.size == 0 else None)
+            sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
+        else:
+            sampler = uniform
+        rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
+                           tracking_ik=InverseKinematics(robot, sampler.ik.params) if guided else None)
+        return cls(graph, ik, transitions, sampler, rrt)
+
+
 def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int, termination: Termination,
                  config: PlannerConfig, progress: Callable[[SearchProgress], None] | None = None) -> PlanOutcome:
     rng = np.random.default_rng(seed)
     scene = problem.scene
-    graph = ConstraintGraph(scene, problem.picks)
     robot = scene.robot
-    ik = InverseKinematics(robot, config.ik)
-    q_start = scene.start_configuration()
-    uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
-    guided = planner.guided_sampling
-    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution)
-    if guided:
-        # A mobile robot's contacts on its tray move with its base: a line between where they are at
-        # the start is no guide, so the transit targets are for fixed arms.
-        paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
-                 if scene.base_q_indices.size == 0 else None)
-        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths)
-    else:
-        sampler = uniform
-    rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
-                       tracking_ik=InverseKinematics(robot, sampler.ik.params) if guided else None)
+    parts = _Search.build(problem, planner, config, rng)
     outcome = PlanOutcome(False, "", planner.name, warnings=list(problem.warnings))
     validation = config.validation
 
-    infeasible = rrt.check_start_goal()
+    infeasible = parts.rrt.check_start_goal()
     feasibility_s = 0.0
     if infeasible is None and config.feasibility.check:
         # On its own random stream and IK: where it passes, the search is the one it was without it.
@@ -69,9 +91,36 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
         infeasible = quick_check(scene, problem.picks, InverseKinematics(robot, config.ik),
                                  np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
         feasibility_s = termination.elapsed() - started
+    adapt = config.placements.adapt and bool(problem.picks)
+    unreached = False       # the reachability check's first rounds left a pick without a handle
     if infeasible is None:
-        infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination,
-                                        refine=scene.use_meshes)
+        # With adapt, the further rounds wait until the regrasp chooser has had its say.
+        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                        termination, refine=scene.use_meshes, time_share=0.0 if adapt else None)
+        unreached = infeasible is not None
+    earlier_ik_s = 0.0
+    if unreached and adapt and termination.reason(0) is None:
+        # No handle of some pick may do both its ends: a put-down placement of the planner's own splits it.
+        adapt_ik, adapt_rng = InverseKinematics(robot, config.ik), np.random.default_rng([seed, PLACEMENT_STREAM])
+        search = FeasibilitySearch(scene, adapt_ik, adapt_rng, planner_approach(
+            scene, adapt_ik, adapt_rng, config.transitions, config.search.resolution))
+        split = regrasp(scene, scene.stages, problem.picks, search, adapt_rng, config.placements)
+        if split is not None:
+            stages, picks, j, departure = split
+            held = problem.in_hand_poses    # the demonstrated carry guides both halves of the split pick
+            problem = replace(problem, picks=picks, in_hand_poses=held[:j] + [held[j], held[j]] + held[j + 1:])
+            scene.set_stages(stages)
+            outcome.departures.append(departure)
+            earlier_ik_s = parts.ik.stats.seconds + adapt_ik.stats.seconds
+            parts = _Search.build(problem, planner, config, rng)
+            infeasible = parts.rrt.check_start_goal() or check_reachability(
+                parts.graph, parts.transitions, parts.rrt, rng, config.reachability, termination,
+                refine=scene.use_meshes)
+        else:
+            infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                            termination, refine=scene.use_meshes)
+    graph, ik, transitions, sampler, rrt = parts.graph, parts.ik, parts.transitions, parts.sampler, parts.rrt
+    guided = planner.guided_sampling
     reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None
@@ -112,7 +161,8 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     # demo_guided's targets in grasp states, and its tracking of the demonstrated motion.
     ik_split = {"ik_reachability_s": reachability_ik_s, "ik_transition_s": ik.stats.seconds - reachability_ik_s,
                 "ik_guided_s": sampler.ik.stats.seconds if guided else 0.0,
-                "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0}
+                "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0,
+                "ik_regrasp_s": earlier_ik_s}
     ik_s = sum(ik_split.values())
     solvers = [ik] + [x for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x]
     ik_calls = sum(x.stats.calls for x in solvers)

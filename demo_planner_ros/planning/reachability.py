@@ -92,14 +92,14 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
 
 def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
                        rng: np.random.Generator, params: ReachabilityParams, termination: Termination,
-                       refine: Callable[[], bool] | None = None) -> str | None:
+                       refine: Callable[[], bool] | None = None, time_share: float | None = None) -> str | None:
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
     A pick that has none after its first round gets a round with the fallback approach shares
     (`TransitionParams.fallback_approach_shares`), which its transitions keep for the search, then
     one after `refine()` (the planner's: `Scene.use_meshes`, the robot's meshes deciding where its
     hulls collide, for the whole search from then on) when it changes something, then further
-    rounds within `params.time_share` of the time limit.
+    rounds within `params.time_share` (or `time_share`) of the time limit.
 
     Returns why the problem is infeasible (object and placement named), or None."""
     start_branch = rrt.params.start_branch
@@ -118,7 +118,7 @@ def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, r
                 continue    # shorter approaches are a new question, not more of the same: one round whatever the budget
             if refine is not None and refine():
                 continue    # so are the meshes
-            budget = params.time_share * termination.max_time
+            budget = (params.time_share if time_share is None else time_share) * termination.max_time
             if not budget or termination.elapsed() >= budget:
                 return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"
     return None

@@ -164,10 +164,12 @@ def steps_to_msgs(steps: Iterable[Any]) -> list[ManipulationStep]:
 
 
 def outcome_to_result(job_id: int, outcome: Any, frame_id: str = "world", stamp: Time | None = None) -> PlanResult:
-    """PlanResult of a PlanOutcome; steps index the trajectory's points (TimedTrajectory.steps)."""
+    """PlanResult of a PlanOutcome; steps index the trajectory's points (TimedTrajectory.steps). The
+    message names every placement of the planner's own after the outcome's ("solved; regrasp of ...")."""
     trajectory = outcome.trajectory if outcome.success else None
+    message = "; ".join([str(outcome.message), *(d.text() for d in getattr(outcome, "departures", ()))])
     return PlanResult(
-        job_id=int(job_id), success=bool(outcome.success), message=str(outcome.message),
+        job_id=int(job_id), success=bool(outcome.success), message=message,
         planner=str(outcome.planner), iterations=int(outcome.iterations),
         planning_time=float(outcome.planning_time), path_length=float(outcome.path_length),
         num_grasps=int(outcome.num_grasps), num_trees=int(outcome.num_trees),

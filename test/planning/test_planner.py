@@ -261,8 +261,9 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     are out of reach. One round of attempts alone gives up at once, and with no time share the round
     with the shorter approaches is the only other; by default the check goes on for a quarter of the
     time limit, then names the object, the placement and the rounds."""
-    # Without the quick feasibility check, which refuses this pose before the search (test_feasibility.py).
-    unchecked = {"feasibility.check": "false"}
+    # Without the quick feasibility check, which refuses this pose before the search (test_feasibility.py),
+    # and without the regrasp chooser, which would have its say between the rounds.
+    unchecked = {"feasibility.check": "false", "placements.adapt": "false"}
     alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": "", **unchecked}
     once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                 config=PlannerConfig().with_overrides(alone)))

@@ -1,0 +1,160 @@
+"""Placements the robot chooses where the demonstration's cannot be done by it: a regrasp.
+
+A pick keeps its handle from grasp to release. Where no handle of the object can do both (the robot
+reaches the start only from one side of it and the goal only from the other), the pick is split in
+two by a put-down placement the planner chooses (`regrasp`): the object is released there through a
+handle that grasps it at the pick's start and grasped again through one that releases it at its
+end. That is one more placement stage in the constraint graph, with two picks of the object around
+it, as HPP's graph would have it. The placement is
+
+- on a support (the one the object leaves first, then the others), by the benchmark's placement rule:
+  the object on the same face as where it left, moved on the support and turned about its normal;
+- collision-free with the objects resting in that stage;
+- reachable, with the planner's approach and lift, through both handles it joins;
+- the nearest such one to where the object left, among `PlacementParams.candidates` drawn.
+
+Every such departure from the demonstration is reported (`Departure`). `PlacementParams.adapt`
+false keeps the demonstration's sequence and placements exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from demo_planner_ros.geometry import pose_distance
+from demo_planner_ros.planning.feasibility import FeasibilitySearch
+from demo_planner_ros.scene.placement import find_supports
+from demo_planner_ros.scene.scene import Scene
+from demo_planner_ros.scene.task import Placement
+
+
+@dataclass(frozen=True)
+class PlacementParams:
+    """The `placements` section of `api.PlannerConfig`."""
+
+    # False: the demonstration's sequence and placements exactly, as the ICRA 2023 planner has them.
+    adapt: bool = True
+    candidates: int = 300        # put-down poses drawn per regrasp, tried nearest first
+    radius: float = 0.3          # m: how far from where the object left they are drawn
+    starts: int = 8              # IK descents per handle and candidate (the feasibility search's)
+
+
+@dataclass(frozen=True)
+class Departure:
+    """A placement the demonstration does not have."""
+
+    object_id: str
+    stage: int
+    support: str
+    pose: pin.SE3
+    distance_m: float            # from the demonstrated placement it replaces or sits beside
+    angle_rad: float
+    why: str
+
+    def text(self) -> str:
+        t = self.pose.translation
+        return (f"regrasp of {self.object_id}: put down at stage {self.stage} on {self.support} at "
+                f"({t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}), {self.distance_m * 100:.1f} cm and "
+                f"{np.rad2deg(self.angle_rad):.0f} deg from its demonstrated placement: {self.why}")
+
+    def to_json(self) -> dict:
+        t = self.pose.translation
+        return {"object": self.object_id, "stage": self.stage, "support": self.support,
+                "xyz": [round(float(v), 4) for v in t],
+                "quat_xyzw": [round(float(v), 6) for v in pin.Quaternion(self.pose.rotation).coeffs()],
+                "distance_m": round(self.distance_m, 4), "angle_deg": round(float(np.rad2deg(self.angle_rad)), 1),
+                "why": self.why}
+
+
+def free_handles(search: FeasibilitySearch, stage: dict[str, Placement], object_id: str, starts: int) -> set[str]:
+    """The handles through which the object can be grasped (or released) where `stage` has it,
+    with the planner's approach and lift, among the objects resting there."""
+    verdict = search.at(object_id, "", stage, starts, fits=0)
+    return {h.handle for h in verdict.handles if h.free and h.approach is not False}
+
+
+def regrasp(scene: Scene, stages: list[dict[str, Placement]], picks: list[str], search: FeasibilitySearch,
+            rng: np.random.Generator, params: PlacementParams
+            ) -> tuple[list[dict[str, Placement]], list[str], int, Departure] | None:
+    """The first pick no single handle can do, split by a put-down placement: (stages, picks, the
+    split pick's index, the departure), or None when every pick has a handle for both ends (or
+    no placement was found: the search's own check then names the pick)."""
+    for j, object_id in enumerate(picks):
+        grasp_end, release_end = stages[j], stages[j + 1]
+        at_grasp = free_handles(search, grasp_end, object_id, params.starts * 4)
+        at_release = free_handles(search, release_end, object_id, params.starts * 4)
+        if not at_grasp or not at_release or at_grasp & at_release:
+            continue
+        chosen = _put_down(scene, grasp_end, object_id, at_grasp, at_release, search, rng, params)
+        if chosen is None:
+            return None
+        placement, first, second = chosen
+        left = scene.object_pose(grasp_end[object_id])
+        distance, angle = pose_distance(left, scene.object_pose(placement))
+        departure = Departure(object_id, j + 1, placement.support, placement.pose, distance, angle,
+                              f"no handle both grasps it at its {_where(scene, stages, j, object_id)} and "
+                              f"releases it at its {_where(scene, stages, j + 1, object_id)} "
+                              f"(grasp: {', '.join(sorted(at_grasp))}; release: {', '.join(sorted(at_release))}); "
+                              f"released through {first}, grasped again through {second}")
+        middle = dict(grasp_end)
+        middle[object_id] = placement
+        return (stages[:j + 1] + [middle] + stages[j + 1:], picks[:j] + [object_id, object_id] + picks[j + 1:],
+                j, departure)
+    return None
+
+
+def _where(scene: Scene, stages: list[dict[str, Placement]], stage: int, object_id: str) -> str:
+    ends = scene.task.object(object_id).placements
+    placement = stages[stage][object_id]
+    if placement == ends[0]:
+        return f"start placement (stage {stage})"
+    if placement == ends[-1]:
+        return f"goal placement (stage {stage})"
+    return f"intermediate placement (stage {stage})"
+
+
+def _put_down(scene: Scene, stage: dict[str, Placement], object_id: str, release_handles: set[str],
+              grasp_handles: set[str], search: FeasibilitySearch, rng: np.random.Generator,
+              params: PlacementParams) -> tuple[Placement, str, str] | None:
+    """The nearest candidate on the object's support where one of `release_handles` releases it and
+    one of `grasp_handles` grasps it: (placement, release handle, grasp handle)."""
+    left = stage[object_id]
+    pose = scene.object_pose(left)
+    obj = scene.object_types[object_id]
+    surfaces = scene.support_surfaces()
+    candidates = []
+    for _ in range(params.candidates):
+        radius = params.radius * np.sqrt(rng.random())
+        heading, yaw = rng.uniform(-np.pi, np.pi, size=2)
+        offset = radius * np.array([np.cos(heading), np.sin(heading), 0.0])
+        candidate = pin.SE3(pin.exp3(np.array([0.0, 0.0, yaw])) @ pose.rotation, pose.translation + offset)
+        # Nearest first: a centimetre weighs like a tenth of a radian of turn.
+        candidates.append((radius + 0.1 * abs(yaw), candidate))
+    candidates.sort(key=lambda c: c[0])
+    for _, candidate in candidates:
+        # The same face on the same support plane: placed by the benchmark's rule where all its
+        # vertices stay over the support's polygon.
+        match = next((m for m in find_supports(obj, candidate, {left.support: surfaces.get(left.support, [])})
+                      if m.placed), None)
+        if match is None:
+            continue
+        placement = Placement(left.support, candidate)
+        placements = dict(stage)
+        placements[object_id] = placement
+        checker = scene.checker_for(placements)
+        if not checker.state_feasible:
+            continue        # the object would stand in the furniture or in another object
+        release = search.at(object_id, "", placements, params.starts, fits=0, stop_at_first=True,
+                            handles=release_handles)
+        first = next((h.handle for h in release.handles if h.free and h.approach is not False), None)
+        if first is None:
+            continue
+        grasp = search.at(object_id, "", placements, params.starts, fits=0, stop_at_first=True,
+                          handles=grasp_handles)
+        second = next((h.handle for h in grasp.handles if h.free and h.approach is not False), None)
+        if second is not None:
+            return placement, first, second
+    return None
