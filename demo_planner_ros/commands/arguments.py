@@ -189,8 +189,13 @@ def add_sample_poses_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_feasibility_arguments(parser: argparse.ArgumentParser) -> None:
     count = number(1, integer=True)
-    parser.add_argument("--task", required=True, action="append", help="task name or YAML path (repeatable)")
-    parser.add_argument("--robot", required=True, action="append", help="robot name (repeatable)")
+    parser.add_argument("--task", action="append", default=[], help="task name or YAML path (repeatable)")
+    parser.add_argument("--robot", action="append", default=[], help="robot name (repeatable)")
+    parser.add_argument("--table", action="append", default=[], metavar="VERDICTS.jsonl",
+                        help="print the summary table of records written with --out, run nothing (repeatable: "
+                             "records of a later file update the same pose's)")
+    parser.add_argument("--quick-only", action="store_true",
+                        help="only the planner's quick check per pose (what it refuses where reachability fails)")
     parser.add_argument("--poses", default="0-10", help="base pose ids, e.g. 0-10 or 0,2 (default 0-10; "
                         "ids a robot does not have are skipped)")
     parser.add_argument("--starts", type=count, default=256, help="IK descents per handle and end (default 256)")

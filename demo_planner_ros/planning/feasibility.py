@@ -24,9 +24,9 @@ A handle end ends as one of
   a sampling verdict, not a proof: another configuration may be free.
 
 An end is proven ungraspable when every handle is out of reach or has its hand in collision
-(`EndVerdict.proven`). The planner runs the quick form (`FeasibilityParams.quick_starts`) before it
-searches and refuses such a pose at once (`quick_check`); `demo-planner feasibility` runs the wide
-form and prints every handle's verdict.
+(`EndVerdict.proven`). Where its reachability check's first rounds fail, the planner runs the quick
+form (`FeasibilityParams`: fewer fits, stops at the first free handle) and refuses such a pose at
+once (`quick_check`); `demo-planner feasibility` runs the wide form and prints every handle's verdict.
 """
 
 from __future__ import annotations
@@ -56,11 +56,14 @@ ENDS = ("start", "goal")
 class FeasibilityParams:
     """The `feasibility` section of `api.PlannerConfig`: the planner's quick check before it searches."""
 
-    check: bool = True   # false: no quick check (the search's own reachability check still runs)
+    # false: no check (the search's own reachability check still runs). It runs only where the
+    # reachability check's first rounds left a pick without a handle.
+    check: bool = True
     # IK descents per handle and end, then least-squares fits for a handle none of them reached
-    # (a fit costs about 90 ms, 50 descents). On the benchmark's poses the quick form's refusals
-    # are among the wide form's proofs (docs/results/feasibility_2026_12_24).
-    quick_starts: int = 6
+    # (a fit costs about 90 ms, 50 descents). With 6 descents and 3 fits it refused gtamp_shelf_2
+    # Panda and iiwa pose 4, whose bottle start the wide form grasps after up to 256 descents
+    # (docs/results/feasibility_2026_12_24): it takes the wide form's descents.
+    quick_starts: int = 256
     quick_fits: int = 3
 
 

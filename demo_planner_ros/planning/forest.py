@@ -130,6 +130,10 @@ class Forest:
         every iteration). Read only."""
         return self._states_with_nodes
 
+    def trees_in(self, state: int) -> set[int]:
+        """The roots of the trees with nodes in `state` (a copy)."""
+        return set(self._state_roots[state])
+
     def holds_several_trees(self, state: int) -> bool:
         """Whether the nodes of `state` belong to more than one tree."""
         return len(self._state_roots[state]) > 1

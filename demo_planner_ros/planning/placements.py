@@ -40,6 +40,11 @@ class PlacementParams:
     candidates: int = 300        # put-down poses drawn per regrasp, tried nearest first
     radius: float = 0.3          # m: how far from where the object left they are drawn
     starts: int = 8              # IK descents per handle and candidate (the feasibility search's)
+    # Share of the time limit after which a pick whose carry no tree has made yet is split too
+    # (once a run; 0: never). gtamp_shelf_2 UR5 pose 0 and gtamp_tunnel_0 UR5 pose 2 time out with
+    # a carry on one narrow IK branch: put down and grasped again, the second grasp is free to
+    # take another.
+    carry_share: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -83,27 +88,41 @@ def regrasp(scene: Scene, stages: list[dict[str, Placement]], picks: list[str], 
     split pick's index, the departure), or None when every pick has a handle for both ends (or
     no placement was found: the search's own check then names the pick)."""
     for j, object_id in enumerate(picks):
-        grasp_end, release_end = stages[j], stages[j + 1]
-        at_grasp = free_handles(search, grasp_end, object_id, params.starts * 4)
-        at_release = free_handles(search, release_end, object_id, params.starts * 4)
+        at_grasp = free_handles(search, stages[j], object_id, params.starts * 4)
+        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 4)
         if not at_grasp or not at_release or at_grasp & at_release:
             continue
-        chosen = _put_down(scene, grasp_end, object_id, at_grasp, at_release, search, rng, params)
-        if chosen is None:
-            return None
-        placement, first, second = chosen
-        left = scene.object_pose(grasp_end[object_id])
-        distance, angle = pose_distance(left, scene.object_pose(placement))
-        departure = Departure(object_id, j + 1, placement.support, placement.pose, distance, angle,
-                              f"no handle both grasps it at its {_where(scene, stages, j, object_id)} and "
-                              f"releases it at its {_where(scene, stages, j + 1, object_id)} "
-                              f"(grasp: {', '.join(sorted(at_grasp))}; release: {', '.join(sorted(at_release))}); "
-                              f"released through {first}, grasped again through {second}")
-        middle = dict(grasp_end)
-        middle[object_id] = placement
-        return (stages[:j + 1] + [middle] + stages[j + 1:], picks[:j] + [object_id, object_id] + picks[j + 1:],
-                j, departure)
+        return split_pick(scene, stages, picks, j, search, rng, params, at_grasp, at_release,
+                          f"no handle both grasps it at its {_where(scene, stages, j, object_id)} and "
+                          f"releases it at its {_where(scene, stages, j + 1, object_id)} "
+                          f"(grasp: {', '.join(sorted(at_grasp))}; release: {', '.join(sorted(at_release))})")
     return None
+
+
+def split_pick(scene: Scene, stages: list[dict[str, Placement]], picks: list[str], j: int,
+               search: FeasibilitySearch, rng: np.random.Generator, params: PlacementParams,
+               at_grasp: set[str] | None = None, at_release: set[str] | None = None, why: str = ""
+               ) -> tuple[list[dict[str, Placement]], list[str], int, Departure] | None:
+    """Pick j split by a put-down placement released through one of `at_grasp` (the handles that
+    grasp it at the pick's start; all that do, if None) and grasped again through one of
+    `at_release`: (stages, picks, j, the departure), or None when no candidate serves."""
+    object_id = picks[j]
+    if at_grasp is None:
+        at_grasp = free_handles(search, stages[j], object_id, params.starts * 4)
+    if at_release is None:
+        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 4)
+    if not at_grasp or not at_release:
+        return None
+    chosen = _put_down(scene, stages[j], object_id, at_grasp, at_release, search, rng, params)
+    if chosen is None:
+        return None
+    placement, first, second = chosen
+    distance, angle = pose_distance(scene.object_pose(stages[j][object_id]), scene.object_pose(placement))
+    departure = Departure(object_id, j + 1, placement.support, placement.pose, distance, angle,
+                          f"{why}; released through {first}, grasped again through {second}")
+    middle = dict(stages[j])
+    middle[object_id] = placement
+    return stages[:j + 1] + [middle] + stages[j + 1:], picks[:j] + [object_id, object_id] + picks[j + 1:], j, departure
 
 
 def _where(scene: Scene, stages: list[dict[str, Placement]], stage: int, object_id: str) -> str:

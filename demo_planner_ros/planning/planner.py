@@ -14,12 +14,12 @@ import numpy as np
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
 from demo_planner_ros.planning.feasibility import FeasibilitySearch, planner_approach, quick_check
 from demo_planner_ros.planning.graph import ConstraintGraph
-from demo_planner_ros.planning.placements import regrasp
+from demo_planner_ros.planning.placements import regrasp, split_pick
 from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
                                             shortcut, validated_samples)
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.reachability import check_reachability
-from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress
+from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress, SearchResult
 from demo_planner_ros.planning.samplers import DemonstrationGuidedSampler, UniformSampler, hand_paths
 from demo_planner_ros.planning.termination import Termination
 from demo_planner_ros.planning.timing import time_parameterize
@@ -84,41 +84,43 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     validation = config.validation
 
     infeasible = parts.rrt.check_start_goal()
-    feasibility_s = 0.0
-    if infeasible is None and config.feasibility.check:
-        # On its own random stream and IK: where it passes, the search is the one it was without it.
-        started = termination.elapsed()
-        infeasible = quick_check(scene, problem.picks, InverseKinematics(robot, config.ik),
-                                 np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
-        feasibility_s = termination.elapsed() - started
     adapt = config.placements.adapt and bool(problem.picks)
+    check = config.feasibility.check
     unreached = False       # the reachability check's first rounds left a pick without a handle
     if infeasible is None:
-        # With adapt, the further rounds wait until the regrasp chooser has had its say.
+        # With adapt or the feasibility check, the further rounds wait until they have had their say.
         infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
-                                        termination, refine=scene.use_meshes, time_share=0.0 if adapt else None)
+                                        termination, refine=scene.use_meshes,
+                                        time_share=0.0 if adapt or check else None)
         unreached = infeasible is not None
+    feasibility_s = 0.0
+    if unreached and check:
+        # Is some start or goal out of reach whatever the planner does? On its own random stream and
+        # IK, and only where the reachability check failed: a search it passes is the one it was.
+        started = termination.elapsed()
+        proof = quick_check(scene, problem.picks, InverseKinematics(robot, config.ik),
+                            np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
+        feasibility_s = termination.elapsed() - started
+        if proof is not None:
+            infeasible, unreached = proof, False
     earlier_ik_s = 0.0
-    if unreached and adapt and termination.reason(0) is None:
+    adapter = _Adapter(problem, planner, config, seed, rng, outcome) if adapt else None
+    if unreached and adapter is not None and termination.reason(0) is None:
         # No handle of some pick may do both its ends: a put-down placement of the planner's own splits it.
-        adapt_ik, adapt_rng = InverseKinematics(robot, config.ik), np.random.default_rng([seed, PLACEMENT_STREAM])
-        search = FeasibilitySearch(scene, adapt_ik, adapt_rng, planner_approach(
-            scene, adapt_ik, adapt_rng, config.transitions, config.search.resolution))
-        split = regrasp(scene, scene.stages, problem.picks, search, adapt_rng, config.placements)
+        discarded = parts
+        split = adapter.split(parts)
         if split is not None:
-            stages, picks, j, departure = split
-            held = problem.in_hand_poses    # the demonstrated carry guides both halves of the split pick
-            problem = replace(problem, picks=picks, in_hand_poses=held[:j] + [held[j], held[j]] + held[j + 1:])
-            scene.set_stages(stages)
-            outcome.departures.append(departure)
-            earlier_ik_s = parts.ik.stats.seconds + adapt_ik.stats.seconds
-            parts = _Search.build(problem, planner, config, rng)
+            earlier_ik_s += discarded.ik.stats.seconds
+            problem, parts = split
             infeasible = parts.rrt.check_start_goal() or check_reachability(
                 parts.graph, parts.transitions, parts.rrt, rng, config.reachability, termination,
                 refine=scene.use_meshes)
         else:
             infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
                                             termination, refine=scene.use_meshes)
+    elif unreached and check:     # its further rounds, which waited for the feasibility check
+        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                        termination, refine=scene.use_meshes)
     graph, ik, transitions, sampler, rrt = parts.graph, parts.ik, parts.transitions, parts.sampler, parts.rrt
     guided = planner.guided_sampling
     reachability_ik_s = ik.stats.seconds
@@ -128,9 +130,35 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     else:
         fine = _FineCheck(graph, validation)
         iterations = 0
+        # With adapt, a pick whose carry no tree has made within a share of the time limit is split
+        # by a put-down placement (once a run, and not after a regrasp the check above made).
+        carry_limit = (Termination(max_time=config.placements.carry_share * termination.max_time,
+                                   max_iterations=termination.max_iterations, cancel=termination.cancel,
+                                   started=termination.started)
+                       if adapter is not None and not outcome.departures and config.placements.carry_share > 0
+                       and termination.max_time else None)
         while True:
-            result = rrt.solve(termination, progress)
+            result = rrt.solve(carry_limit or termination, progress)
             iterations += result.iterations
+            if not result.solved and carry_limit is not None and termination.reason(0) is None:
+                carry_limit = None
+                split = adapter.split(parts, undone_carry(parts), result.planning_time)
+                if split is not None:
+                    earlier_ik_s += ik.stats.seconds
+                    problem, parts = split
+                    graph, ik, transitions, sampler, rrt = (parts.graph, parts.ik, parts.transitions, parts.sampler,
+                                                            parts.rrt)
+                    fine = _FineCheck(graph, validation)
+                    # Its own share of the time limit, from now.
+                    share = min(1.0, termination.elapsed() / termination.max_time + config.reachability.time_share)
+                    infeasible = rrt.check_start_goal() or check_reachability(
+                        graph, transitions, rrt, rng, config.reachability, termination, refine=scene.use_meshes,
+                        time_share=share)
+                    reachability_ik_s = ik.stats.seconds
+                    if infeasible is not None:
+                        result = SearchResult(False, infeasible, 0, 0, 0, termination.elapsed())
+                        break
+                continue        # the new search, or the same one on to the time limit
             if not result.solved:
                 break
             # The search checks motions at `resolution`; the returned path must also pass the finer
@@ -162,7 +190,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     ik_split = {"ik_reachability_s": reachability_ik_s, "ik_transition_s": ik.stats.seconds - reachability_ik_s,
                 "ik_guided_s": sampler.ik.stats.seconds if guided else 0.0,
                 "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0,
-                "ik_regrasp_s": earlier_ik_s}
+                "ik_regrasp_s": earlier_ik_s + (adapter.ik.stats.seconds if adapter is not None else 0.0)}
     ik_s = sum(ik_split.values())
     solvers = [ik] + [x for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x]
     ik_calls = sum(x.stats.calls for x in solvers)
@@ -174,6 +202,52 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
                        "transition_successes": float(transitions.successes), "validation_s": validation_s,
                        "feasibility_s": feasibility_s}
     return outcome
+
+
+def undone_carry(parts: _Search) -> int:
+    """The first pick no tree has made the carry of yet (none holds nodes of both its placement
+    stages), or the last pick."""
+    graph, forest = parts.graph, parts.rrt.forest
+    for j in range(graph.num_picks):
+        if not forest.trees_in(graph.placements[j].index) & forest.trees_in(graph.placements[j + 1].index):
+            return j
+    return graph.num_picks - 1
+
+
+class _Adapter:
+    """Splits a pick by a put-down placement of the planner's own (`placements`) and rebuilds the
+    search for the problem with one more placement stage; the departure goes to the outcome."""
+
+    def __init__(self, problem: DemonstrationProblem, planner: PlannerEntry, config: PlannerConfig, seed: int,
+                 rng: np.random.Generator, outcome: PlanOutcome):
+        self.problem, self.planner, self.config, self.rng, self.outcome = problem, planner, config, rng, outcome
+        scene = problem.scene
+        self.ik = InverseKinematics(scene.robot, config.ik)
+        self._rng = np.random.default_rng([seed, PLACEMENT_STREAM])
+        self.search = FeasibilitySearch(scene, self.ik, self._rng, planner_approach(
+            scene, self.ik, self._rng, config.transitions, config.search.resolution))
+
+    def split(self, parts: _Search, pick: int | None = None, searched: float = 0.0
+              ) -> tuple[DemonstrationProblem, _Search] | None:
+        """pick None: the first pick no handle does both ends of (`placements.regrasp`); else that
+        pick, whose carry `searched` seconds of search did not make."""
+        problem, scene, params = self.problem, self.problem.scene, self.config.placements
+        if pick is None:
+            split = regrasp(scene, scene.stages, problem.picks, self.search, self._rng, params)
+        else:
+            object_id = problem.picks[pick]
+            split = split_pick(scene, scene.stages, problem.picks, pick, self.search, self._rng, params,
+                               why=f"no tree carried it from its {parts.graph.placement_name(pick, object_id)} to "
+                                   f"its {parts.graph.placement_name(pick + 1, object_id)} in one grasp "
+                                   f"within {searched:.1f} s")
+        if split is None:
+            return None
+        stages, picks, j, departure = split
+        held = problem.in_hand_poses    # the demonstrated carry guides both halves of the split pick
+        self.problem = replace(problem, picks=picks, in_hand_poses=held[:j] + [held[j], held[j]] + held[j + 1:])
+        scene.set_stages(stages)
+        self.outcome.departures.append(departure)
+        return self.problem, _Search.build(self.problem, self.planner, self.config, self.rng)
 
 
 def _require_valid(outcome: PlanOutcome, scene: Scene, params: ValidationParams) -> None:

@@ -38,8 +38,8 @@ def test_the_mustard_bottle_start_from_panda_pose_0_is_proven_ungraspable_handle
 
 
 def test_the_planner_refuses_an_ungraspable_start_at_once_and_names_it():
-    """The quick check runs before the search: the refusal comes within a second or two, not after
-    the reachability check's quarter of the time limit."""
+    """The quick check runs where the reachability check's first rounds fail, before its further
+    rounds: the refusal comes within seconds, not after a quarter of the time limit."""
     outcome = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
     assert not outcome.success
     assert outcome.message.startswith("the start placement of mustard_bottle cannot be grasped from this base pose")
@@ -47,8 +47,9 @@ def test_the_planner_refuses_an_ungraspable_start_at_once_and_names_it():
 
 
 def test_the_quick_check_passes_a_feasible_pose_and_leaves_the_search_as_it_was():
-    """Where it passes, the check has drawn nothing from the search's random stream: the same
-    iterations and path with the check as without it."""
+    """gtamp_shelf_2 Panda pose 4 (the bottle's start is grasped through handleXmy only, a rare IK
+    draw) passes. A search whose reachability check passes never runs it: the same iterations and
+    path with the check as without it."""
     scene = Scene(load_task("gtamp_shelf_2"), "panda", 4)
     assert quick_check(scene, list(scene.task.sequence), InverseKinematics(scene.robot),
                        np.random.default_rng(1), FeasibilityParams()) is None
