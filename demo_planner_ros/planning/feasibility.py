@@ -20,10 +20,12 @@ A handle end ends as one of
 - hand in collision: the hand or a finger hits the object or the furniture at the contact. The
   hand's pose there is the handle's, so no arm configuration changes it (fingers open, as the
   planner and the benchmark's reference paths hold them);
+- object in collision: the object itself collides there (the UR5's pose 10 base box overlaps the
+  bottle's goal in gtamp_shelf_1 and the box's start in gtamp_tunnel_0);
 - arm in collision: every configuration that reached it had an arm link in collision. This one is
   a sampling verdict, not a proof: another configuration may be free.
 
-An end is proven ungraspable when every handle is out of reach or has its hand in collision
+An end is proven ungraspable when every handle is out of reach or has the hand or the object in collision
 (`EndVerdict.proven`). Where its reachability check's first rounds fail, the planner runs the quick
 form (`FeasibilityParams`: fewer fits, stops at the first free handle) and refuses such a pose at
 once (`quick_check`); `demo-planner feasibility` runs the wide form and prints every handle's verdict.
@@ -81,6 +83,9 @@ class HandleReach:
     miss_rad: float = np.inf               # best rotation miss
     pairs: collections.Counter = field(default_factory=collections.Counter)   # colliding pairs at reached starts
     hand_pair: tuple[str, str] | None = None   # a pair of the hand with the object or the furniture
+    # The object itself collides there (with the furniture, the base's box or a resting object): no
+    # configuration of the robot helps.
+    static_pair: tuple[str, str] | None = None
 
     @property
     def free(self) -> bool:
@@ -90,6 +95,8 @@ class HandleReach:
     def kind(self) -> str:
         if self.free:
             return "free"
+        if self.static_pair is not None:
+            return "object in collision"
         if self.hand_pair is not None:
             return "hand in collision"
         if self.reached:
@@ -99,7 +106,7 @@ class HandleReach:
     @property
     def proven(self) -> bool:
         """Not graspable whatever the arm's configuration (reach, or the hand's own pose)."""
-        return self.kind in ("hand in collision", "out of reach")
+        return self.kind in ("object in collision", "hand in collision", "out of reach")
 
     def miss_text(self) -> str:
         if np.isfinite(self.miss_m):
@@ -114,6 +121,8 @@ class HandleReach:
             return f"{self.handle}: free ({self.free_contacts}/{self.reached} reached starts free{extra})"
         if kind == "out of reach":
             return f"{self.handle}, {self.miss_text()}"
+        if kind == "object in collision":
+            return f"{self.handle}: the object itself collides there ({self.static_pair[0]} - {self.static_pair[1]})"
         if kind == "hand in collision":
             return f"{self.handle}, {self.hand_pair[0]} hits {self.hand_pair[1]}"
         (a, b), n = self.pairs.most_common(1)[0]
@@ -121,7 +130,8 @@ class HandleReach:
 
     def rank(self) -> tuple:
         """Nearer to a grasp first: free, arm in collision, then the smallest miss, hand collisions last."""
-        order = {"free": 0, "arm in collision": 1, "out of reach": 2, "hand in collision": 3}[self.kind]
+        order = {"free": 0, "arm in collision": 1, "out of reach": 2, "hand in collision": 3,
+                 "object in collision": 4}[self.kind]
         miss = self.miss_m if np.isfinite(self.miss_m) else 1.0 + self.miss_rad
         return order, miss
 
@@ -211,6 +221,9 @@ class FeasibilitySearch:
         pose = self.scene.object_pose(placement)
         verdict = EndVerdict(object_id, end, [])
         chosen = [h for h in self.scene.handles(object_id) if handles is None or h.name in handles]
+        if checker.static_collisions:
+            verdict.handles = [HandleReach(h.name, 0, static_pair=checker.static_collisions[0]) for h in chosen]
+            return verdict
         judge = {}
         for handle in chosen:
             target = pose * handle.placement

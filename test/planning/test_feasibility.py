@@ -96,3 +96,14 @@ def test_ur5_pose_0_grasps_the_standing_mustard_bottle_by_its_meshes_where_its_h
                                                      Attachment(0, placement.pose))})
     assert not hulls.is_valid(reach.q)
     assert ("upper_arm_link_0", "shelf/top_desk") in hulls.collisions(reach.q)
+
+
+def test_an_object_its_base_box_overlaps_is_proven_ungraspable_there_without_a_search():
+    """gtamp_shelf_1, the benchmark's UR5 pose 10: the box under the lifted base overlaps the
+    bottle's goal on the table (facts sheet 4.4), whatever the arm does."""
+    scene = Scene(load_task("gtamp_shelf_1"), "ur5", 10)
+    goal = FeasibilitySearch(scene, InverseKinematics(scene.robot), np.random.default_rng(0)).end(
+        "mustard_bottle", "goal", starts=8, fits=1)
+    assert goal.proven and {h.kind for h in goal.handles} == {"object in collision"}
+    assert all(h.reached == 0 for h in goal.handles)
+    assert "robot_base_box/box" in goal.message()
