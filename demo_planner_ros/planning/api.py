@@ -141,7 +141,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "reachability.attempts": (1, math.inf, False),
     "feasibility.quick_starts": (1, math.inf, False),
     "feasibility.quick_fits": (0, math.inf, False),
-    **dict.fromkeys(("placements.candidates", "placements.starts"), (1, math.inf, False)),
+    **dict.fromkeys(("placements.candidates", "placements.starts", "placements.pool"), (1, math.inf, False)),
     "placements.radius": _POSITIVE,
 }
 CHOICES: dict[str, tuple[str, ...]] = {

@@ -210,12 +210,14 @@ class FeasibilitySearch:
         return self.at(object_id, end, {object_id: placement}, starts, fits, stop_at_first)
 
     def at(self, object_id: str, end: str, placements: dict[str, Placement], starts: int, fits: int,
-           stop_at_first: bool = False, handles: set[str] | None = None) -> EndVerdict:
+           stop_at_first: bool = False, handles: set[str] | None = None, count_all: bool = False) -> EndVerdict:
         """The object's handles (those named in `handles`, or all) at `placements[object_id]`, the
         other objects of `placements` resting where it says.
 
         IK descents on every handle come first; the least-squares fits, which cost more, only for
-        the handles no descent reached, and with `stop_at_first` only when no handle is free yet."""
+        the handles no descent reached, and with `stop_at_first` only when no handle is free yet.
+        A handle's descents stop at its first witness, or with `count_all` go on (its free contacts
+        then count the collision-free ones of all `starts`)."""
         placement = placements[object_id]
         checker = self.scene.checker_for(placements)
         pose = self.scene.object_pose(placement)
@@ -233,7 +235,7 @@ class FeasibilitySearch:
             verdict.handles.append(reach)
             for _ in range(starts):
                 q = self.ik.solve(target, self.rng, restarts=0)
-                if q is not None and judge[handle.name](q):
+                if q is not None and judge[handle.name](q) and not count_all:
                     break
             if stop_at_first and reach.free:
                 return verdict
@@ -265,7 +267,7 @@ class FeasibilitySearch:
         out.free_contacts += 1
         if out.q is None:
             out.q = q          # a free contact: graspable, by the benchmark's rules
-        if self.approach is None:
+        if self.approach is None or out.approach:
             return True
         # The planner also needs a pre-grasp and a lift: the search goes on for a contact that has them.
         ok = self.approach(handle, target, q, placements, object_id)

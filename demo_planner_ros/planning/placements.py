@@ -11,7 +11,8 @@ it, as HPP's graph would have it. The placement is
   the object on the same face as where it left, moved on the support and turned about its normal;
 - collision-free with the objects resting in that stage;
 - reachable, with the planner's approach and lift, through both handles it joins;
-- the nearest such one to where the object left, among `PlacementParams.candidates` drawn.
+- among the `PlacementParams.pool` nearest such ones to where the object left (of
+  `PlacementParams.candidates` drawn), the one whose weaker handle has the most free grasps.
 
 Every such departure from the demonstration is reported (`Departure`). `PlacementParams.adapt`
 false keeps the demonstration's sequence and placements exactly.
@@ -40,6 +41,7 @@ class PlacementParams:
     candidates: int = 300        # put-down poses drawn per regrasp, tried nearest first
     radius: float = 0.3          # m: how far from where the object left they are drawn
     starts: int = 8              # IK descents per handle and candidate (the feasibility search's)
+    pool: int = 6                # usable candidates, nearest first, the put-down is chosen among
     # Share of the time limit after which a pick whose carry no tree has made yet is split too
     # (once a run; 0: never). gtamp_shelf_2 UR5 pose 0 and gtamp_tunnel_0 UR5 pose 2 time out with
     # a carry on one narrow IK branch: put down and grasped again, the second grasp is free to
@@ -88,8 +90,10 @@ def regrasp(scene: Scene, stages: list[dict[str, Placement]], picks: list[str], 
     split pick's index, the departure), or None when every pick has a handle for both ends (or
     no placement was found: the search's own check then names the pick)."""
     for j, object_id in enumerate(picks):
-        at_grasp = free_handles(search, stages[j], object_id, params.starts * 4)
-        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 4)
+        # Wider than a candidate's test: a handle missed here is a regrasp not tried (gtamp_shelf_2 UR5
+        # pose 2 seed 7 found no release handle in 32 descents).
+        at_grasp = free_handles(search, stages[j], object_id, params.starts * 8)
+        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 8)
         if not at_grasp or not at_release or at_grasp & at_release:
             continue
         return split_pick(scene, stages, picks, j, search, rng, params, at_grasp, at_release,
@@ -108,9 +112,9 @@ def split_pick(scene: Scene, stages: list[dict[str, Placement]], picks: list[str
     `at_release`: (stages, picks, j, the departure), or None when no candidate serves."""
     object_id = picks[j]
     if at_grasp is None:
-        at_grasp = free_handles(search, stages[j], object_id, params.starts * 4)
+        at_grasp = free_handles(search, stages[j], object_id, params.starts * 8)
     if at_release is None:
-        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 4)
+        at_release = free_handles(search, stages[j + 1], object_id, params.starts * 8)
     if not at_grasp or not at_release:
         return None
     chosen = _put_down(scene, stages[j], object_id, at_grasp, at_release, search, rng, params)
@@ -153,6 +157,7 @@ def _put_down(scene: Scene, stage: dict[str, Placement], object_id: str, release
         # Nearest first: a centimetre weighs like a tenth of a radian of turn.
         candidates.append((radius + 0.1 * abs(yaw), candidate))
     candidates.sort(key=lambda c: c[0])
+    usable = []
     for _, candidate in candidates:
         # The same face on the same support plane: placed by the benchmark's rule where all its
         # vertices stay over the support's polygon.
@@ -163,17 +168,26 @@ def _put_down(scene: Scene, stage: dict[str, Placement], object_id: str, release
         placement = Placement(left.support, candidate)
         placements = dict(stage)
         placements[object_id] = placement
-        checker = scene.checker_for(placements)
-        if not checker.state_feasible:
+        if not scene.checker_for(placements).state_feasible:
             continue        # the object would stand in the furniture or in another object
-        release = search.at(object_id, "", placements, params.starts, fits=0, stop_at_first=True,
-                            handles=release_handles)
-        first = next((h.handle for h in release.handles if h.free and h.approach is not False), None)
-        if first is None:
+        release = _best(search.at(object_id, "", placements, params.starts, fits=0, handles=release_handles,
+                                  count_all=True))
+        grasp = _best(search.at(object_id, "", placements, params.starts, fits=0, handles=grasp_handles,
+                                count_all=True)) if release is not None else None
+        if release is None or grasp is None:
             continue
-        grasp = search.at(object_id, "", placements, params.starts, fits=0, stop_at_first=True,
-                          handles=grasp_handles)
-        second = next((h.handle for h in grasp.handles if h.free and h.approach is not False), None)
-        if second is not None:
-            return placement, first, second
-    return None
+        usable.append((min(release.free_contacts, grasp.free_contacts), placement, release.handle, grasp.handle))
+        if len(usable) == params.pool:
+            break
+    if not usable:
+        return None
+    # The most free grasps of the weaker handle among the nearest usable ones (nearest on a tie): on
+    # gtamp_shelf_2 UR5 pose 2 the nearest usable put-down left the search 3 of 6 seeds at 60 s.
+    _, placement, first, second = max(usable, key=lambda u: u[0])
+    return placement, first, second
+
+
+def _best(verdict):
+    """The handle of the verdict with the most free contacts that has the planner's approach, or None."""
+    ready = [h for h in verdict.handles if h.free and h.approach is not False]
+    return max(ready, key=lambda h: h.free_contacts) if ready else None
