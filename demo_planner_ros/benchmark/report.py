@@ -200,6 +200,14 @@ def markdown_report(records: list[dict[str, Any]], figures: list[str], title: st
     if failure_rows:
         parts += ["", "## Unsolved runs by failure class", "",
                   markdown_table(["task", "robot", "planner", "runs", "failure class"], failure_rows)]
+    departure_rows = [[r["task"], r["robot"], str(r["robot_pose_id"]), str(r["seed"]), r["planner"],
+                       "solved" if r["success"] else "unsolved", d["object"], str(d["stage"]), d["support"],
+                       f"{100 * d['distance_m']:.1f} cm, {d['angle_deg']:.0f} deg", d["why"]]
+                      for r in records for d in r.get("departures") or ()]
+    if departure_rows:
+        parts += ["", "## Placements of the planner's own (departures from the demonstration)", "",
+                  markdown_table(["task", "robot", "pose", "seed", "planner", "run", "object", "stage", "support",
+                                  "from the demonstrated", "why"], departure_rows)]
     ratios = hpp_ratios(stats)
     if ratios:
         parts += ["", "## HPP vs ours", "",

@@ -136,3 +136,17 @@ def test_real_noise_sweep_runs_through_the_runner(tmp_path):
     # Rerun with --resume: nothing left to run, the report is redrawn from the same 2 records.
     assert cli.main(args + ["--resume"]) == 0
     assert len(read_results(tmp_path)) == 2
+
+
+def test_the_report_lists_each_placement_of_the_planner_own():
+    from demo_planner_ros.benchmark.report import markdown_report
+
+    record = {"task": "gtamp_shelf_2", "robot": "ur5", "robot_pose_id": 2, "seed": 3, "planner": "demo_guided",
+              "success": True, "planning_time": 4.5, "iterations": 226, "path_length": 20.0, "num_grasps": 4,
+              "message": "solved", "status": "ok",
+              "departures": [{"object": "mustard_bottle", "stage": 2, "support": "table", "xyz": [0.4, 0.2, 0.85],
+                              "quat_xyzw": [0, 0, 0, 1], "distance_m": 0.147, "angle_deg": 18.6,
+                              "why": "no handle both grasps it at its start placement (stage 1) and releases it"}]}
+    md = markdown_report([record], [])
+    assert "## Placements of the planner's own" in md
+    assert "| gtamp_shelf_2 | ur5 | 2 | 3 | demo_guided | solved | mustard_bottle | 2 | table | 14.7 cm, 19 deg |" in md
