@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import least_squares
 
 from demo_planner_ros.planning.transitions import TransitionParams, backed_off, first_free, lifted
 from demo_planner_ros.scene.collision import StateValidityChecker
@@ -279,6 +278,8 @@ class FeasibilitySearch:
     def _fit(self, target: pin.SE3, out: HandleReach) -> np.ndarray | None:
         """A bounded least-squares fit from a random start; updates the best miss, returns the
         configuration polished by the IK when it reached the handle."""
+        # Imported here: the planner imports this module, and fits only where it refuses.
+        from scipy.optimize import least_squares
         robot, active = self.scene.robot, self._active
         model, data, frame = robot.model, robot.model.createData(), robot.gripper_frame_id
         template = self.scene.start_configuration()
