@@ -7,17 +7,20 @@ them through `api.plan`, which registers them.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from demo_planner_ros.cancellation import phase
 from demo_planner_ros.planning.api import PlannerConfig, PlannerEntry, PlanOutcome, PlanRequest
+from demo_planner_ros.planning.feasibility import FeasibilitySearch, planner_approach, quick_check
 from demo_planner_ros.planning.graph import ConstraintGraph
+from demo_planner_ros.planning.placements import regrasp, split_pick
 from demo_planner_ros.planning.path import (ManipulationPath, Waypoint, densify, manipulation_steps, path_length,
                                             shortcut, validated_samples)
 from demo_planner_ros.planning.problem import DemonstrationProblem
 from demo_planner_ros.planning.reachability import check_reachability
-from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress
+from demo_planner_ros.planning.rrt import MultiTreeRRT, SearchProgress, SearchResult
 from demo_planner_ros.planning.samplers import (DemonstrationGuidedSampler, PlatformGuide, UniformSampler, hand_paths,
                                                  transition_base_seed)
 from demo_planner_ros.planning.termination import Termination
@@ -29,42 +32,103 @@ from demo_planner_ros.scene.scene import Scene
 from demo_planner_ros.scene.task import ROBOT_PLATFORM
 
 
+# The quick feasibility check's random stream, apart from the search's (np.random.default_rng([seed, this])).
+FEASIBILITY_STREAM = 31
+PLACEMENT_STREAM = 32     # the regrasp chooser's
+
+
 def solve(problem: DemonstrationProblem, planner: PlannerEntry, request: PlanRequest,
           termination: Termination) -> PlanOutcome:
     """The registry's entry point (`api.Solver`)."""
     return plan_problem(problem, planner, request.seed, termination, request.config, request.progress)
 
 
+@dataclass
+class _Search:
+    """The search's parts for one problem (rebuilt when a regrasp adds a placement stage)."""
+
+    graph: ConstraintGraph
+    ik: InverseKinematics
+    transitions: TransitionSampler
+    sampler: UniformSampler | DemonstrationGuidedSampler
+    rrt: MultiTreeRRT
+
+    @classmethod
+    def build(cls, problem: DemonstrationProblem, planner: PlannerEntry, config: PlannerConfig,
+              rng: np.random.Generator) -> _Search:
+        scene = problem.scene
+        graph = ConstraintGraph(scene, problem.picks)
+        robot = scene.robot
+        ik = InverseKinematics(robot, config.ik)
+        q_start = scene.start_configuration()
+        uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
+        guided = planner.guided_sampling
+        platform = _platform_guide(problem) if guided else None
+        transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution,
+                                        base_seed=transition_base_seed(platform, config.sampling) if platform else None)
+        if guided:
+            # A mobile robot's contacts on its tray move with its base: a line between where they are at
+            # the start is no guide, so the transit targets are for fixed arms.
+            paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
+                     if scene.base_q_indices.size == 0 else None)
+            sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths, platform)
+        else:
+            sampler = uniform
+        rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
+                           tracking_ik=InverseKinematics(robot, sampler.ik.params) if guided else None)
+        return cls(graph, ik, transitions, sampler, rrt)
+
+
 def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int, termination: Termination,
                  config: PlannerConfig, progress: Callable[[SearchProgress], None] | None = None) -> PlanOutcome:
     rng = np.random.default_rng(seed)
     scene = problem.scene
-    graph = ConstraintGraph(scene, problem.picks)
     robot = scene.robot
-    ik = InverseKinematics(robot, config.ik)
-    q_start = scene.start_configuration()
-    uniform = UniformSampler(robot, q_start, config.search.sample_start_branch)
-    guided = planner.guided_sampling
-    platform = _platform_guide(problem) if guided else None
-    transitions = TransitionSampler(graph, ik, config.transitions, resolution=config.search.resolution,
-                                    base_seed=transition_base_seed(platform, config.sampling) if platform else None)
-    if guided:
-        # A mobile robot's contacts on its tray move with its base: a line between where they are at
-        # the start is no guide, so the transit targets are for fixed arms.
-        paths = (hand_paths(graph, lambda t: transitions.contact_pose(t, q_start), robot.gripper_pose(q_start))
-                 if scene.base_q_indices.size == 0 else None)
-        sampler = DemonstrationGuidedSampler(uniform, ik, problem.in_hand_poses, config.sampling, paths, platform)
-    else:
-        sampler = uniform
-    rrt = MultiTreeRRT(graph, sampler, transitions, rng, config.search,
-                       tracking_ik=InverseKinematics(robot, sampler.ik.params) if guided else None)
+    parts = _Search.build(problem, planner, config, rng)
     outcome = PlanOutcome(False, "", planner.name, warnings=list(problem.warnings))
     validation = config.validation
 
     phase("reachability")
-    infeasible = rrt.check_start_goal()
+    infeasible = parts.rrt.check_start_goal()
+    adapt = config.placements.adapt and bool(problem.picks)
+    check = config.feasibility.check
+    unreached = False       # the reachability check's first rounds left a pick without a handle
     if infeasible is None:
-        infeasible = check_reachability(graph, transitions, rrt, rng, config.reachability, termination)
+        # With adapt or the feasibility check, the further rounds wait until they have had their say.
+        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                        termination, refine=scene.use_meshes,
+                                        time_share=0.0 if adapt or check else None)
+        unreached = infeasible is not None
+    feasibility_s = 0.0
+    if unreached and check:
+        # Is some start or goal out of reach whatever the planner does? On its own random stream and
+        # IK, and only where the reachability check failed: a search it passes is the one it was.
+        started = termination.elapsed()
+        proof = quick_check(scene, problem.picks, InverseKinematics(robot, config.ik),
+                            np.random.default_rng([seed, FEASIBILITY_STREAM]), config.feasibility)
+        feasibility_s = termination.elapsed() - started
+        if proof is not None:
+            infeasible, unreached = proof, False
+    earlier_ik_s = 0.0
+    adapter = _Adapter(problem, planner, config, seed, rng, outcome) if adapt else None
+    if unreached and adapter is not None and termination.reason(0) is None:
+        # No handle of some pick may do both its ends: a put-down placement of the planner's own splits it.
+        discarded = parts
+        split = adapter.split(parts)
+        if split is not None:
+            earlier_ik_s += discarded.ik.stats.seconds
+            problem, parts = split
+            infeasible = parts.rrt.check_start_goal() or check_reachability(
+                parts.graph, parts.transitions, parts.rrt, rng, config.reachability, termination,
+                refine=scene.use_meshes)
+        else:
+            infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                            termination, refine=scene.use_meshes)
+    elif unreached and check:     # its further rounds, which waited for the feasibility check
+        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
+                                        termination, refine=scene.use_meshes)
+    graph, ik, transitions, sampler, rrt = parts.graph, parts.ik, parts.transitions, parts.sampler, parts.rrt
+    guided = planner.guided_sampling
     reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None
@@ -72,10 +136,36 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     else:
         fine = _FineCheck(graph, validation)
         iterations = 0
+        # With adapt, a pick whose carry no tree has made within a share of the time limit is split
+        # by a put-down placement (once a run, and not after a regrasp the check above made).
+        carry_limit = (Termination(max_time=config.placements.carry_share * termination.max_time,
+                                   max_iterations=termination.max_iterations, cancel=termination.cancel,
+                                   started=termination.started)
+                       if adapter is not None and not outcome.departures and config.placements.carry_share > 0
+                       and termination.max_time else None)
         while True:
             phase("search")
-            result = rrt.solve(termination, progress)
+            result = rrt.solve(carry_limit or termination, progress)
             iterations += result.iterations
+            if not result.solved and carry_limit is not None and termination.reason(0) is None:
+                carry_limit = None
+                split = adapter.split(parts, undone_carry(parts), result.planning_time)
+                if split is not None:
+                    earlier_ik_s += ik.stats.seconds
+                    problem, parts = split
+                    graph, ik, transitions, sampler, rrt = (parts.graph, parts.ik, parts.transitions, parts.sampler,
+                                                            parts.rrt)
+                    fine = _FineCheck(graph, validation)
+                    # Its own share of the time limit, from now.
+                    share = min(1.0, termination.elapsed() / termination.max_time + config.reachability.time_share)
+                    infeasible = rrt.check_start_goal() or check_reachability(
+                        graph, transitions, rrt, rng, config.reachability, termination, refine=scene.use_meshes,
+                        time_share=share)
+                    reachability_ik_s = ik.stats.seconds
+                    if infeasible is not None:
+                        result = SearchResult(False, infeasible, 0, 0, 0, termination.elapsed())
+                        break
+                continue        # the new search, or the same one on to the time limit
             if not result.solved:
                 break
             # The search checks motions at `resolution`; the returned path must also pass the finer
@@ -109,17 +199,65 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     # demo_guided's targets in grasp states, and its tracking of the demonstrated motion.
     ik_split = {"ik_reachability_s": reachability_ik_s, "ik_transition_s": ik.stats.seconds - reachability_ik_s,
                 "ik_guided_s": sampler.ik.stats.seconds if guided else 0.0,
-                "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0}
+                "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0,
+                "ik_regrasp_s": earlier_ik_s + (adapter.ik.stats.seconds if adapter is not None else 0.0)}
     ik_s = sum(ik_split.values())
     solvers = [ik] + [x for x in (getattr(sampler, "ik", None), rrt.tracking_ik) if x]
     ik_calls = sum(x.stats.calls for x in solvers)
     outcome.profile = {"collision_s": collision_s, "ik_s": ik_s,
-                       "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s),
+                       "other_s": max(0.0, outcome.planning_time - collision_s - ik_s - validation_s - feasibility_s),
                        "ik_calls": float(ik_calls), **ik_split,
                        "ik_memo_hits": float(sum(x.stats.memo_hits for x in solvers)),
                        "transition_samples": float(transitions.attempts),
-                       "transition_successes": float(transitions.successes), "validation_s": validation_s}
+                       "transition_successes": float(transitions.successes), "validation_s": validation_s,
+                       "feasibility_s": feasibility_s}
     return outcome
+
+
+def undone_carry(parts: _Search) -> int:
+    """The first pick no tree has made the carry of yet (none holds nodes of both its placement
+    stages), or the last pick."""
+    graph, forest = parts.graph, parts.rrt.forest
+    for j in range(graph.num_picks):
+        if not forest.trees_in(graph.placements[j].index) & forest.trees_in(graph.placements[j + 1].index):
+            return j
+    return graph.num_picks - 1
+
+
+class _Adapter:
+    """Splits a pick by a put-down placement of the planner's own (`placements`) and rebuilds the
+    search for the problem with one more placement stage; the departure goes to the outcome."""
+
+    def __init__(self, problem: DemonstrationProblem, planner: PlannerEntry, config: PlannerConfig, seed: int,
+                 rng: np.random.Generator, outcome: PlanOutcome):
+        self.problem, self.planner, self.config, self.rng, self.outcome = problem, planner, config, rng, outcome
+        scene = problem.scene
+        self.ik = InverseKinematics(scene.robot, config.ik)
+        self._rng = np.random.default_rng([seed, PLACEMENT_STREAM])
+        self.search = FeasibilitySearch(scene, self.ik, self._rng, planner_approach(
+            scene, self.ik, self._rng, config.transitions, config.search.resolution))
+
+    def split(self, parts: _Search, pick: int | None = None, searched: float = 0.0
+              ) -> tuple[DemonstrationProblem, _Search] | None:
+        """pick None: the first pick no handle does both ends of (`placements.regrasp`); else that
+        pick, whose carry `searched` seconds of search did not make."""
+        problem, scene, params = self.problem, self.problem.scene, self.config.placements
+        if pick is None:
+            split = regrasp(scene, scene.stages, problem.picks, self.search, self._rng, params)
+        else:
+            object_id = problem.picks[pick]
+            split = split_pick(scene, scene.stages, problem.picks, pick, self.search, self._rng, params,
+                               why=f"no tree carried it from its {parts.graph.placement_name(pick, object_id)} to "
+                                   f"its {parts.graph.placement_name(pick + 1, object_id)} in one grasp "
+                                   f"within {searched:.1f} s")
+        if split is None:
+            return None
+        stages, picks, j, departure = split
+        held = problem.in_hand_poses    # the demonstrated carry guides both halves of the split pick
+        self.problem = replace(problem, picks=picks, in_hand_poses=held[:j] + [held[j], held[j]] + held[j + 1:])
+        scene.set_stages(stages)
+        self.outcome.departures.append(departure)
+        return self.problem, _Search.build(self.problem, self.planner, self.config, self.rng)
 
 
 def _platform_guide(problem: DemonstrationProblem) -> PlatformGuide | None:

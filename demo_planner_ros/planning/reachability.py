@@ -5,6 +5,7 @@ asks it of a candidate robot base pose."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,14 +30,6 @@ class ReachabilityParams:
     # handle, then the next): see find_pick_transitions. Panda and UR5 shelf_2/3, both planners, 60 s,
     # 25 runs a cell side by side: medians 0.56-0.72x with handles_in_turn, every run solved both ways.
     order: str = "handles_in_turn"
-
-
-def _stage_name(graph: ConstraintGraph, stage: int) -> str:
-    if stage == 0:
-        return "start placement (stage 0)"
-    if stage == graph.num_picks:
-        return f"goal placement (stage {stage})"
-    return f"intermediate placement (stage {stage})"
 
 
 def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler, j: int,
@@ -86,24 +79,27 @@ def find_pick_transitions(graph: ConstraintGraph, transitions: TransitionSampler
                 pending[state][1] = attempts + 1
     object_id = graph.picked_object(j)
     n = len(graph.grasps[j])
+    grasped_at, released_at = graph.placement_name(j, object_id), graph.placement_name(j + 1, object_id)
     if tried["grasp"] == 0:
-        why = f"cannot be grasped at its {_stage_name(graph, j)}"
+        why = f"cannot be grasped at its {grasped_at}"
     elif tried["release"] == 0:
-        why = f"cannot be released at its {_stage_name(graph, j + 1)}"
+        why = f"cannot be released at its {released_at}"
     else:
-        why = (f"has no handle that allows both the grasp at its {_stage_name(graph, j)} and the "
-               f"release at its {_stage_name(graph, j + 1)}")
+        why = f"has no handle that allows both the grasp at its {grasped_at} and the release at its {released_at}"
     return found, (f"object {object_id} {why}: no collision-free IK grasp found over its {n} handles "
                    f"({params.attempts} attempts per handle and end)")
 
 
 def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, rrt: MultiTreeRRT,
-                       rng: np.random.Generator, params: ReachabilityParams, termination: Termination) -> str | None:
+                       rng: np.random.Generator, params: ReachabilityParams, termination: Termination,
+                       refine: Callable[[], bool] | None = None, time_share: float | None = None) -> str | None:
     """Find, for every pick, a handle whose grasp and release both work; the samples seed the trees.
 
     A pick that has none after its first round gets a round with the fallback approach shares
     (`TransitionParams.fallback_approach_shares`), which its transitions keep for the search, then
-    further rounds within `params.time_share` of the time limit.
+    one after `refine()` (the planner's: `Scene.use_meshes`, the robot's meshes deciding where its
+    hulls collide, for the whole search from then on) when it changes something, then further
+    rounds within `params.time_share` (or `time_share`) of the time limit.
 
     Returns why the problem is infeasible (object and placement named), or None."""
     start_branch = rrt.params.start_branch
@@ -120,7 +116,9 @@ def check_reachability(graph: ConstraintGraph, transitions: TransitionSampler, r
                 break
             if transitions.allow_fallback_approach(j):
                 continue    # shorter approaches are a new question, not more of the same: one round whatever the budget
-            budget = params.time_share * termination.max_time
+            if refine is not None and refine():
+                continue    # so are the meshes
+            budget = (params.time_share if time_share is None else time_share) * termination.max_time
             if not budget or termination.elapsed() >= budget:
                 return why if rounds == 1 else f"{why}, in {rounds} rounds ({termination.elapsed():.1f} s)"
     return None

@@ -272,16 +272,20 @@ def test_an_unreachable_pick_is_retried_for_a_share_of_the_time_limit_before_it_
     are out of reach. One round of attempts alone gives up at once, and with no time share the round
     with the shorter approaches is the only other; by default the check goes on for a quarter of the
     time limit, then names the object, the placement and the rounds."""
-    alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": ""}
+    # Without the quick feasibility check, which refuses this pose before the search (test_feasibility.py),
+    # and without the regrasp chooser, which would have its say between the rounds.
+    unchecked = {"feasibility.check": "false", "placements.adapt": "false"}
+    alone = {"reachability_time_share": 0.0, "transitions.fallback_approach_shares": "", **unchecked}
     once = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
                 config=PlannerConfig().with_overrides(alone)))
-    assert not once.success and "mustard_bottle cannot be grasped at its intermediate placement" in once.message
+    assert not once.success and "mustard_bottle cannot be grasped at its start placement (stage 1)" in once.message
     assert "rounds" not in once.message
     twice = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
-                 config=PlannerConfig().with_overrides({"reachability_time_share": 0.0})))
+                 config=PlannerConfig().with_overrides({"reachability_time_share": 0.0, **unchecked})))
     assert not twice.success and "in 2 rounds" in twice.message
     # A 5 s budget: a round takes 0.5-1.5 s here, so a loaded machine still runs several.
-    retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20))
+    retried = plan(PlanRequest("gtamp_shelf_2", "panda", 0, planner="keypoint", seed=1, max_planning_time=20,
+                   config=PlannerConfig().with_overrides(unchecked)))
     assert not retried.success and "mustard_bottle cannot be grasped" in retried.message
     assert "rounds" in retried.message and 5.0 <= retried.planning_time < 20.0
 
@@ -399,7 +403,7 @@ def test_the_shorter_approaches_are_tried_for_a_pick_whose_first_reachability_ro
                                               "reachability.time_share": 0.0})
     refused = plan(PlanRequest(**request, config=without))
     assert not refused.success
-    assert "mustard_bottle cannot be released at its intermediate placement" in refused.message
+    assert "mustard_bottle cannot be released at its goal placement (stage 1)" in refused.message
 
 
 def test_a_guided_target_no_grasp_can_hold_is_retried_turned_before_the_uniform_fallback():
