@@ -249,17 +249,21 @@ def test_frames_that_cannot_be_taken_are_counted_and_refuse_a_topic_plan(served:
     assert served.client.wait_for_reader(publisher, TIMEOUT_S)
     wide = DemoFrame(object_ids=[f"o{i}" for i in range(20001)], poses=[Pose()] * 20001, grasped=[False] * 20001)
     counts = served.node.frame_counts
-    before = counts["rejected"] + counts["lost"]
+    before, lost_before = counts["rejected"] + counts["lost"], counts["lost"]
     for _ in range(3):
         publisher.publish(wide)
     frame = DemoFrame(object_ids=["cracker_box"], poses=[Pose()], grasped=[False])
     for _ in range(20000):       # the flood: Fast DDS's KEEP_ALL reader holds about 5 000
         publisher.publish(frame)
-    assert served.client.spin_until(lambda: counts["lost"] > 0 and counts["rejected"] + counts["lost"] >= before + 3,
-                                    TIMEOUT_S), dict(counts)
-    status = served.client.spin_until(lambda: served.client.statuses and
-                                      int(served.client.statuses[-1].get("lost_frames", 0)) > 0, 5.0)
-    assert status, served.client.statuses[-1:]
+    # The wide frames are refused with their bound (or reported lost). Whether Fast DDS reports the
+    # flood's frames past its reader's ~5 000 as lost depends on the machine: under load it did
+    # (12 936 of 18 000), on an idle one it dropped 14 000 unreported (2026-12-24; see the note of
+    # that date): the node counts what DDS tells it.
+    assert served.client.spin_until(lambda: counts["rejected"] + counts["lost"] >= before + 3, TIMEOUT_S), dict(counts)
+    if counts["lost"] > lost_before:
+        status = served.client.spin_until(lambda: served.client.statuses and
+                                          int(served.client.statuses[-1].get("lost_frames", 0)) > 0, 5.0)
+        assert status, served.client.statuses[-1:]
     response = served.client.plan(wait=True, timeout=10)
     assert not response.accepted, response.message
     assert "were lost before the node could take them" in response.message or \
@@ -267,7 +271,7 @@ def test_frames_that_cannot_be_taken_are_counted_and_refuse_a_topic_plan(served:
     # Every frame taken or reported lost before the clear: the flood must not spill into the next test.
     _wait_until_quiet(served)
     cleared = served.client.clear_demonstration()
-    assert "lost before the node took them" in cleared.message, cleared.message
+    assert ("lost before the node took them" in cleared.message) == (counts["lost"] > lost_before), cleared.message
 
 
 # --------------------------------------------------------------------------------------------
