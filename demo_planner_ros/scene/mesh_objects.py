@@ -172,12 +172,15 @@ def coal_convex(mesh: ConvexMesh) -> coal.ConvexBase:
     return coal.Convex.convexHull(points, False, "")
 
 
-def hand_in_gripper_frame() -> list[tuple[coal.CollisionGeometry, pin.SE3]]:
-    """Our Franka hand's geometries, fingers open, in the gripper frame (from the Panda model)."""
+def hand_in_gripper_frame(robot=None, fingers: float | None = None) -> list[tuple[coal.CollisionGeometry, pin.SE3]]:
+    """A robot's hand geometries in its gripper frame, the fingers open or at `fingers`; by default
+    our Franka hand's, from the Panda model."""
     from demo_planner_ros.scene.robots import load_robot
 
-    robot = load_robot("panda")
+    robot = robot if robot is not None else load_robot("panda")
     q = robot.start_configuration(fingers_open=True)
+    if fingers is not None:
+        q[list(robot.finger_q_indices)] = fingers
     data, gdata = robot.model.createData(), robot.collision_model.createData()
     pin.framesForwardKinematics(robot.model, data, q)
     pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata)

@@ -429,23 +429,31 @@ f = c.send_goal_async(PlanDemonstration.Goal(task='{blocked_task}', max_planning
 rclpy.spin_until_future_complete(n, f, timeout_sec=10); print('sent', flush=True)
 rclpy.spin(n)
 """
-    leaver = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                              text=True, env=dict(os.environ))
     try:
-        assert leaver.stdout.readline().strip() == "sent"
-        assert served.client.spin_until(lambda: served.node.jobs.current is not None
-                                        and served.node.jobs.current.progress is not None, 10.0)
-        job_id = served.node.jobs.current.id
-        leaver.send_signal(signal.SIGINT)
-        leaver.wait(10)
-        result = served.client.result_of(job_id, 10.0)       # the goal plans for 30 s if it goes on
+        result = _result_once_the_caller_leaves(served, code)   # the goal plans for 30 s if it goes on
         assert result is not None, "the goal went on after its client process left"
         assert result.message == "cancelled: the action client is gone"
     finally:
-        if leaver.poll() is None:
-            leaver.kill()
         staying.destroy()
     assert served.serves()
+
+
+def _result_once_the_caller_leaves(served: Served, code: str):
+    """Run the client script `code` (it prints "sent" once its request is out), SIGINT it once the
+    node plans its job, and return the job's result within 10 s (None: the job went on)."""
+    caller = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                              text=True, env=dict(os.environ))
+    try:
+        assert caller.stdout.readline().strip() == "sent"
+        assert served.client.spin_until(lambda: served.node.jobs.current is not None
+                                        and served.node.jobs.current.progress is not None, 10.0)
+        job_id = served.node.jobs.current.id
+        caller.send_signal(signal.SIGINT)
+        caller.wait(10)
+        return served.client.result_of(job_id, 10.0)
+    finally:
+        if caller.poll() is None:
+            caller.kill()
 
 
 def test_the_job_of_a_wait_true_caller_that_leaves_is_cancelled(served: Served, blocked_task: str) -> None:
@@ -456,21 +464,9 @@ rclpy.init(); c = PlanClient('/{served.name}/plan', node_name='waiter', action=F
 f = c.plan_async(task='{blocked_task}', max_planning_time=30.0, wait=True); print('sent', flush=True)
 c.spin_until(f.done, 60)
 """
-    caller = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                              text=True, env=dict(os.environ))
-    try:
-        assert caller.stdout.readline().strip() == "sent"
-        assert served.client.spin_until(lambda: served.node.jobs.current is not None
-                                        and served.node.jobs.current.progress is not None, 10.0)
-        job_id = served.node.jobs.current.id
-        caller.send_signal(signal.SIGINT)
-        caller.wait(10)
-        result = served.client.result_of(job_id, 10.0)       # the job plans for 30 s if it goes on
-        assert result is not None, "the job went on after its wait=true caller left"
-        assert result.message == "cancelled: the caller is gone"
-    finally:
-        if caller.poll() is None:
-            caller.kill()
+    result = _result_once_the_caller_leaves(served, code)       # the job plans for 30 s if it goes on
+    assert result is not None, "the job went on after its wait=true caller left"
+    assert result.message == "cancelled: the caller is gone"
     assert served.serves()
 
 

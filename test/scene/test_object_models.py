@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 
 from demo_planner_ros.scene.collision import coal_geometry
+from demo_planner_ros.scene.mesh_objects import hand_in_gripper_frame
 from demo_planner_ros.scene.object_models import ConvexMesh, convex_model, read_obj
 from demo_planner_ros.scene.objects import grasp_width, object_type
 from demo_planner_ros.scene.robots import load_robot
@@ -85,16 +86,6 @@ def test_coal_collides_the_model_not_a_box():
     assert not hits(corner)
 
 
-def _hand_in_gripper_frame(robot, fingers: float):
-    q = robot.start_configuration()
-    q[list(robot.finger_q_indices)] = fingers
-    data, gdata = robot.model.createData(), robot.collision_model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    pin.updateGeometryPlacements(robot.model, data, robot.collision_model, gdata)
-    gripper = data.oMf[robot.gripper_frame_id]
-    return [(robot.collision_model.geometryObjects[i].geometry, gripper.actInv(gdata.oMg[i]))
-            for i in robot.hand_geometry_ids]
-
 
 @pytest.mark.parametrize("holding", [False, True])
 def test_hand_fits_every_handle_the_benchmark_mesh_leaves_free(holding):
@@ -108,7 +99,7 @@ def test_hand_fits_every_handle_the_benchmark_mesh_leaves_free(holding):
         geometry = coal_geometry(obj.shapes[0])
         for handle in obj.handles:
             fingers = grasp_width(obj, handle) / 2 if holding else robot.spec.finger_open
-            hand = _hand_in_gripper_frame(robot, fingers)
+            hand = hand_in_gripper_frame(robot, fingers)
             assert len(hand) == 3
             if any(coal.collide(part, handle.placement * in_gripper, geometry, pin.SE3.Identity(),
                                 coal.CollisionRequest(), coal.CollisionResult()) for part, in_gripper in hand):
