@@ -30,13 +30,19 @@ class CancelIn(CancelToken):
         super().entered(name)
         self.entered_phases.append(name)
         if name == self.target:
-            threading.Timer(self.delay, self.cancel).start()
+            if self.delay > 0:
+                threading.Timer(self.delay, self.cancel).start()
+            else:
+                self.cancel()
 
 
-# shelf_3 with the iiwa: every phase lasts 50-400 ms (2026-12-24), so a cancel 20 ms in lands inside it.
+# A cancel as the plan enters each phase: the phase's own checks stop it there. (A cancel 20 ms into
+# each phase of shelf_3 with the iiwa landed inside it while validate took 50-400 ms; since validate
+# takes under 20 ms on an idle machine (2026-12-24) the plan was solved first. The latency inside
+# each phase is tools/hostile_node.py's table.)
 @pytest.mark.parametrize("phase", PHASES)
 def test_a_cancel_stops_the_plan_in_every_phase(phase: str) -> None:
-    token = CancelIn(phase, 0.02)
+    token = CancelIn(phase, 0.0)
     outcome = plan(PlanRequest("shelf_3", robot="iiwa", planner="demo_guided", seed=1, cancel=token))
     assert not outcome.success and outcome.message == "cancelled", outcome.message
     # Stopped in that phase, or at the next one's entry (its first checkpoint).
