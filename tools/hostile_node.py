@@ -401,26 +401,25 @@ def main() -> int:
         frame_cases = [] if short else ["wide", "flood"]
         wide_msg = DemoFrame(object_ids=[f"o{i}" for i in range(20001)], poses=[Pose()] * 20001,
                              grasped=[False] * 20001)
+
+        def frame_row(case: str, counted: str) -> None:
+            """A topic plan and a clear after the frames of `case`; `counted` names the status counts shown."""
+            counts = settle_frames()
+            r = client.plan(planner="keypoint", wait=True, timeout=TIMEOUT_S)
+            cleared = client.clear_demonstration()
+            frame_rows.append([case, _short(cleared.message, 90),
+                               f"{counted} {counts.get(f'{counted}_frames')}, lost {counts.get('lost_frames')} "
+                               "(since start)", _short(r.message if not r.accepted else
+                                                       "ACCEPTED: " + r.result.demonstration, 90)])
+
         if "wide" in frame_cases:
             for _ in range(3):
                 reliable.publish(wide_msg)
-            counts = settle_frames()
-            r = client.plan(planner="keypoint", wait=True, timeout=TIMEOUT_S)
-            cleared = client.clear_demonstration()
-            frame_rows.append(["3 frames of 20 001 ids (1.5 MB each), reliable", _short(cleared.message, 90),
-                               f"rejected {counts.get('rejected_frames')}, lost {counts.get('lost_frames')} "
-                               "(since start)", _short(r.message if not r.accepted else
-                                                       "ACCEPTED: " + r.result.demonstration, 90)])
+            frame_row("3 frames of 20 001 ids (1.5 MB each), reliable", "rejected")
         if "flood" in frame_cases:
             for k in range(18000):
                 publisher.publish(frames[k % len(frames)])
-            counts = settle_frames()
-            r = client.plan(planner="keypoint", wait=True, timeout=TIMEOUT_S)
-            cleared = client.clear_demonstration()
-            frame_rows.append(["flood of 18 000 frames at full speed, best effort", _short(cleared.message, 90),
-                               f"buffered {counts.get('buffered_frames')}, lost {counts.get('lost_frames')} "
-                               "(since start)", _short(r.message if not r.accepted else
-                                                       "ACCEPTED: " + r.result.demonstration, 90)])
+            frame_row("flood of 18 000 frames at full speed, best effort", "buffered")
         rows.append(["(after the frame cases)", "", serves()])
 
         # ---------------------------------------------------------------------- 4. orphans
