@@ -88,6 +88,11 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     outcome = PlanOutcome(False, "", planner.name, warnings=list(problem.warnings))
     validation = config.validation
 
+    def reachability(search: _Search, time_share: float | None = None) -> str | None:
+        """Why some pick of `search` has no handle whose grasp and release can be sampled, or None."""
+        return check_reachability(search.graph, search.transitions, search.rrt, rng, config.reachability,
+                                  termination, refine=scene.use_meshes, time_share=time_share)
+
     phase("reachability")
     infeasible = parts.rrt.check_start_goal()
     adapt = config.placements.adapt and bool(problem.picks)
@@ -95,9 +100,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     unreached = False       # the reachability check's first rounds left a pick without a handle
     if infeasible is None:
         # With adapt or the feasibility check, the further rounds wait until they have had their say.
-        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
-                                        termination, refine=scene.use_meshes,
-                                        time_share=0.0 if adapt or check else None)
+        infeasible = reachability(parts, time_share=0.0 if adapt or check else None)
         unreached = infeasible is not None
     feasibility_s = 0.0
     if unreached and check:
@@ -113,22 +116,16 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     adapter = _Adapter(problem, planner, config, seed, rng, outcome) if adapt else None
     if unreached and adapter is not None and termination.reason(0) is None:
         # No handle of some pick may do both its ends: a put-down placement of the planner's own splits it.
-        discarded = parts
         split = adapter.split(parts)
         if split is not None:
-            earlier_ik_s += discarded.ik.stats.seconds
+            earlier_ik_s += parts.ik.stats.seconds
             problem, parts = split
-            infeasible = parts.rrt.check_start_goal() or check_reachability(
-                parts.graph, parts.transitions, parts.rrt, rng, config.reachability, termination,
-                refine=scene.use_meshes)
+            infeasible = parts.rrt.check_start_goal() or reachability(parts)
         else:
-            infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
-                                            termination, refine=scene.use_meshes)
+            infeasible = reachability(parts)
     elif unreached and check:     # its further rounds, which waited for the feasibility check
-        infeasible = check_reachability(parts.graph, parts.transitions, parts.rrt, rng, config.reachability,
-                                        termination, refine=scene.use_meshes)
+        infeasible = reachability(parts)
     graph, ik, transitions, sampler, rrt = parts.graph, parts.ik, parts.transitions, parts.sampler, parts.rrt
-    guided = planner.guided_sampling
     reachability_ik_s = ik.stats.seconds
     if infeasible is not None:
         result = None
@@ -158,9 +155,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
                     fine = _FineCheck(graph, validation)
                     # Its own share of the time limit, from now.
                     share = min(1.0, termination.elapsed() / termination.max_time + config.reachability.time_share)
-                    infeasible = rrt.check_start_goal() or check_reachability(
-                        graph, transitions, rrt, rng, config.reachability, termination, refine=scene.use_meshes,
-                        time_share=share)
+                    infeasible = rrt.check_start_goal() or reachability(parts, time_share=share)
                     reachability_ik_s = ik.stats.seconds
                     if infeasible is not None:
                         result = SearchResult(False, infeasible, 0, 0, 0, termination.elapsed())
@@ -198,7 +193,7 @@ def plan_problem(problem: DemonstrationProblem, planner: PlannerEntry, seed: int
     # IK time by what asked for it: the reachability check's and the search's transition samples,
     # demo_guided's targets in grasp states, and its tracking of the demonstrated motion.
     ik_split = {"ik_reachability_s": reachability_ik_s, "ik_transition_s": ik.stats.seconds - reachability_ik_s,
-                "ik_guided_s": sampler.ik.stats.seconds if guided else 0.0,
+                "ik_guided_s": sampler.ik.stats.seconds if planner.guided_sampling else 0.0,
                 "ik_tracking_s": rrt.tracking_ik.stats.seconds if rrt.tracking_ik is not None else 0.0,
                 "ik_regrasp_s": earlier_ik_s + (adapter.ik.stats.seconds if adapter is not None else 0.0)}
     ik_s = sum(ik_split.values())
