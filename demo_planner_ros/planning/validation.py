@@ -307,11 +307,7 @@ def _better(furniture: SupportMatch | None, platform: SupportMatch | None) -> Su
         return furniture
     if furniture is None:
         return platform
-
-    def rank(m: SupportMatch) -> tuple:
-        return (not m.placed, m.band_violation, m.max_height_error)
-
-    return platform if rank(platform) < rank(furniture) else furniture
+    return platform if platform.rank < furniture.rank else furniture
 
 
 class _PlatformPoses:

@@ -242,6 +242,11 @@ class SupportMatch:
         """How far (m) the heights leave the accepted band; 0 when placed (up to the strict bounds)."""
         return max(0.0, PLACEMENT_MIN_HEIGHT - self.min_height, self.max_height - PLACEMENT_MAX_HEIGHT)
 
+    @property
+    def rank(self) -> tuple[bool, float, float]:
+        """The better match sorts first: placed ones, then by band violation and height error."""
+        return (not self.placed, self.band_violation, self.max_height_error)
+
 
 def _world_faces(obj: ObjectType, pose: pin.SE3) -> list[np.ndarray]:
     return [(pose.rotation @ p.T).T + pose.translation for p in obj.contact.polygons]
@@ -264,7 +269,7 @@ def find_supports(obj: ObjectType, pose: pin.SE3, surfaces_world: SurfacesLike) 
                 d = heights[lo:hi]
                 matches.append(SupportMatch(sp.support, sp.surface_name, sp.index, fi,
                                             float(d.min()), float(d.max())))
-    matches.sort(key=lambda m: (not m.placed, m.band_violation, m.max_height_error))
+    matches.sort(key=lambda m: m.rank)
     return matches
 
 
